@@ -251,6 +251,11 @@ class NominalPath:
     duration: float  # s
     waypoints: tuple[tuple[float, np.ndarray], ...]  # (t, world position)
     orientation: np.ndarray  # 3×3 TCP orientation held along the path
+    # What a learned nominal source needs to work in the box frame: the box's world pose (4×4),
+    # its size (L, W, H) and the scene kind ("fold", "press", "pinch") the path belongs to.
+    box_pose: np.ndarray = field(default_factory=lambda: np.eye(4))
+    box_size: tuple[float, float, float] = (0.27, 0.23, 0.05)
+    kind: str = "fold"
 
     def position(self, t: float) -> np.ndarray:
         """Position at time ``t`` (linear between dense waypoints, clamped at the ends)."""
@@ -307,7 +312,17 @@ def nominal_path(cell, params: ScriptedParams | None = None, n: int = 60) -> Nom
 
     times = np.linspace(0.0, duration, n)
     waypoints = tuple((float(t), cell.cfg.box.to_world(local(float(t)))) for t in times)
-    return NominalPath(duration=duration, waypoints=waypoints, orientation=TOOL_DOWN.copy())
+    box_pose = np.eye(4)
+    box_pose[:3, :3] = cell.cfg.box.rotation
+    box_pose[:3, 3] = cell.cfg.box.centre
+    return NominalPath(
+        duration=duration,
+        waypoints=waypoints,
+        orientation=TOOL_DOWN.copy(),
+        box_pose=box_pose,
+        box_size=tuple(cell.cfg.box.size),
+        kind=cell.kind,
+    )
 
 
 def pinch_preamble(cell, opening: float = 0.0) -> None:
