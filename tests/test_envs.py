@@ -25,7 +25,8 @@ def test_registered_and_check_env_clean(kind):
         check_env(env.unwrapped, skip_render_check=True)
         obs, info = env.reset(seed=1)
         assert obs.shape == (OBS_DIM,) and np.all(np.isfinite(obs))
-        assert info["subtask"] == kind
+        assert info["kind"] == kind
+        assert info["subtask"] == paperwrap.envs.DEFAULT_SUBTASK[kind]
     finally:
         env.close()
 
@@ -227,3 +228,41 @@ def test_task_frame_fallbacks(fold_env):
         np.testing.assert_array_equal(press._fallback_direction(p), [0.0, 0.0, -1.0])
     finally:
         press.close()
+
+
+def test_every_simulated_subtask_has_its_scene_and_the_rest_are_clear_errors():
+    from paperwrap.config import CellConfig
+    from paperwrap.envs import SUBTASKS_BY_PHASE, UNSIMULATED
+    from paperwrap.task import make_plan
+
+    plan_ids = set(make_plan(CellConfig()).ids)
+    listed = {s for ids in SUBTASKS_BY_PHASE.values() for s in ids}
+    assert listed | set(UNSIMULATED) == plan_ids and not listed & set(UNSIMULATED)
+    for phase, ids in SUBTASKS_BY_PHASE.items():
+        assert ids and all(s.startswith(phase + "-") for s in ids)
+    with pytest.raises(ValueError, match=r"CT1-1' is not simulated: .*vertical face"):
+        PaperWrapEnv(subtask="CT1-1")
+    with pytest.raises(ValueError, match="unknown subtask 'FT-9'"):
+        PaperWrapEnv(subtask="FT-9")
+    with pytest.raises(ValueError, match="fold subtask, not press"):
+        gym.make(ENV_IDS["press"], subtask="FT-3")
+
+
+def test_end_fold_works_on_the_box_turned_a_quarter_turn():
+    env = gym.make(ENV_IDS["fold"], subtask="FT-3").unwrapped
+    try:
+        _, info = env.reset(seed=0)
+        assert info["subtask"] == "FT-3" and env.path.subtask == "FT-3"
+        L, W, H = env.cell_cfg.box.size
+        # The scene's box is the real one turned: its presented face is an end (W wide), and
+        # the flap is the end flap, (sheet x − L)/2.
+        assert env.cell_cfg.scene_box.size == (W, L, H)
+        assert env.cell_cfg.flap_length == pytest.approx(0.5 * (env.cell_cfg.sheet.size[0] - L))
+        geom = env.cell.model.geom("box")
+        np.testing.assert_allclose(2 * geom.size, (W, L, H))
+        # The scripted path ends over the presented end's top edge, on the top face.
+        goal = env.cell_cfg.scene_box.to_local(env.path.goal)
+        assert -L / 2 < goal[1] < -L / 2 + env.cell_cfg.flap_length
+        assert goal[2] > H
+    finally:
+        env.close()

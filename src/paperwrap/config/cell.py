@@ -204,6 +204,10 @@ class CellConfig(_Strict):
     physics: PhysicsConfig = PhysicsConfig()
     robot: RobotConfig = RobotConfig()
     ft_sensor: FTSensorConfig = FTSensorConfig()
+    # Which side of the box the turntable presents to the robot for the scenes: a long side
+    # (FT-1/2, CT1-2/4) or an end (FT-3/4, the ears CT2-1..4). The scenes always work on the
+    # presented side; see `scene_box`.
+    presented: Literal["long_side", "end"] = "long_side"
 
     @field_validator("material")
     @classmethod
@@ -216,8 +220,25 @@ class CellConfig(_Strict):
         return resolve_material(self.material)
 
     @property
+    def scene_box(self) -> BoxConfig:
+        """The box as the scenes see it: its frame's −y face is the side presented to the robot.
+
+        A long side: the box itself. An end: the box turned a quarter turn on the turntable, so
+        its length lies across the robot's view: size (W, L, H) at the same place and yaw.
+        """
+        if self.presented == "long_side":
+            return self.box
+        L, W, H = self.box.size
+        return self.box.model_copy(update={"size": (W, L, H)})
+
+    @property
     def flap_length(self) -> float:
-        """Sheet beyond each long side of the box: it rises up the side and lies on the top."""
+        """Sheet beyond the presented side of the box: it rises up that face and over the top.
+
+        Long side: (sheet y − W)/2; end: (sheet x − L)/2.
+        """
+        if self.presented == "end":
+            return 0.5 * (self.sheet.size[0] - self.box.size[0])
         return 0.5 * (self.sheet.size[1] - self.box.size[1])
 
     @model_validator(mode="after")
@@ -235,7 +256,7 @@ class CellConfig(_Strict):
                 f"{2 * (W + H):.3f} m"
             )
         # The flap must end on the top face, not beyond the far edge.
-        if self.flap_length > H + W:
+        if self.presented == "long_side" and self.flap_length > H + W:
             raise ValueError(
                 f"sheet.size[1] = {sy} m leaves flaps of {self.flap_length:.3f} m, longer than "
                 f"height + width = {H + W:.3f} m: use a sheet ≤ {W + 2 * (H + W):.3f} m"
@@ -256,8 +277,9 @@ class CellConfig(_Strict):
                 )
 
     def work_points(self) -> dict[str, np.ndarray]:
-        """World points of the near long side that the fold, press and pinch scenes touch."""
-        L, W, H = self.box.size
+        """World points of the presented side that the fold, press and pinch scenes touch."""
+        box = self.scene_box
+        L, W, H = box.size
         on_top = self.flap_length - H
         local = {
             "free edge of the flap": np.array([0.0, -W / 2 - self.flap_length, 0.0]),
@@ -265,7 +287,7 @@ class CellConfig(_Strict):
             "near top edge corner": np.array([L / 2, -W / 2, H]),
             "far end of the near top edge": np.array([-L / 2, -W / 2, H]),
         }
-        return {k: self.box.to_world(v) for k, v in local.items()}
+        return {k: box.to_world(v) for k, v in local.items()}
 
 
 def load_cell_config(data: dict) -> CellConfig:

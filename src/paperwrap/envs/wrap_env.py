@@ -13,13 +13,14 @@ read off it (paperwrap.envs.outcome).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import mujoco
 import numpy as np
 
-from paperwrap.config import CellConfig
+from paperwrap.config import CellConfig, load_cell_config
 from paperwrap.config.env import EnvConfig
 from paperwrap.control import (
     HybridController,
@@ -37,6 +38,7 @@ from paperwrap.envs.actions import ACTION_DIM, ActionMap
 from paperwrap.envs.nominal import NominalSource, make_nominal
 from paperwrap.envs.outcome import Outcome, classify
 from paperwrap.envs.reward import step_reward
+from paperwrap.envs.subtasks import DEFAULT_SUBTASK, subtask_scene
 from paperwrap.kinematics.ur3e import rotation_error
 from paperwrap.sim import TOOL, PaperCell, PhysicsBlowUp, tool_down_pose
 from paperwrap.sim.builder import FINGER_STROKE
@@ -46,6 +48,11 @@ from paperwrap.sim.scripted import ScriptedParams, min_jerk, nominal_path, pinch
 __all__ = ["KIND_PHASE", "OBS_DIM", "PaperWrapEnv"]
 
 KIND_PHASE = {"fold": Phase.FT, "press": Phase.CT1, "pinch": Phase.CT2}
+ENV_ID_OF = {
+    "fold": "paperwrap/Fold-v0",
+    "press": "paperwrap/Crease-v0",
+    "pinch": "paperwrap/Pinch-v0",
+}
 OBS_DIM = 6 + 6 + 6 + ACTION_DIM
 # Observation scales: errors of 5 cm / 0.5 rad, speeds of 0.1 m/s / 1 rad/s, forces of f_max.
 _POS_SCALE, _ROT_SCALE, _LIN_SCALE, _ANG_SCALE = 0.05, 0.5, 0.1, 1.0
@@ -77,8 +84,9 @@ class PaperWrapEnv(gym.Env):
 
     def __init__(
         self,
-        kind: str = "fold",
+        kind: str | None = None,
         *,
+        subtask: str | None = None,
         material: str = "medium",
         cell: CellConfig | dict | None = None,
         config: EnvConfig | dict | None = None,
@@ -86,18 +94,31 @@ class PaperWrapEnv(gym.Env):
         render_mode: str | None = None,
         paper: bool = True,
     ) -> None:
-        if kind not in KIND_PHASE:
-            raise ValueError(f"unknown subtask kind '{kind}': use {sorted(KIND_PHASE)}")
+        if subtask is None:
+            kind = kind or "fold"
+            if kind not in KIND_PHASE:
+                raise ValueError(f"unknown subtask kind '{kind}': use {sorted(KIND_PHASE)}")
+            subtask = DEFAULT_SUBTASK[kind]
+        scene = subtask_scene(subtask)
+        if kind is not None and kind != scene.kind:
+            raise ValueError(
+                f"subtask '{subtask}' is a {scene.kind} subtask, not {kind}: use the "
+                f"{ENV_ID_OF[scene.kind]} environment or leave out kind"
+            )
+        kind = scene.kind
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        cell_cfg = cell if isinstance(cell, CellConfig) else CellConfig(**(cell or {}))
+        cell_cfg = cell if isinstance(cell, CellConfig) else load_cell_config(cell or {})
         if cell is None or (isinstance(cell, dict) and "material" not in cell):
             cell_cfg = cell_cfg.model_copy(update={"material": material})
+        # The turntable presents the subtask's side (envs/subtasks.py).
+        cell_cfg = cell_cfg.model_copy(update={"presented": scene.presented})
         self.cfg = config if isinstance(config, EnvConfig) else EnvConfig(**(config or {}))
         if self.cfg.randomization.ft_noise:
             ft = cell_cfg.ft_sensor.model_copy(update={"noise": True})
             cell_cfg = cell_cfg.model_copy(update={"ft_sensor": ft})
         self.kind = kind
+        self.subtask = subtask
         self.phase = KIND_PHASE[kind]
         self.render_mode = render_mode
         # paper=False: the cell without the sheet, the seed's stage 1 (position gains only).
@@ -118,7 +139,7 @@ class PaperWrapEnv(gym.Env):
         self.dt = ph.timestep
         self.substeps = ph.substeps
         self.metadata = {**self.metadata, "render_fps": round(1.0 / ph.policy_dt)}
-        lo = np.array([*cell_cfg.box.position, 0.0]) - 0.6
+        lo = np.array([*cell_cfg.scene_box.position, 0.0]) - 0.6
         self.workspace = np.array([lo, lo + np.array([1.2, 1.2, 0.8])])
         self.workspace[0, 2] = 0.0  # the TCP never goes below the table
         self._outcome: Outcome | None = None
@@ -147,6 +168,7 @@ class PaperWrapEnv(gym.Env):
                 reach_offset=self.cfg.nominal_reach_offset,
             ),
         )
+        self.path = dataclasses.replace(self.path, subtask=self.subtask)
         self.nominal.reset(self.path, self.cell_cfg.physics.policy_dt, self.cfg.n_il)
         self.controller.reset()
         self.safety.reset()
@@ -276,7 +298,7 @@ class PaperWrapEnv(gym.Env):
         """
         if self.phase is Phase.CT1:
             return np.array([0.0, 0.0, -1.0])
-        box = self.cell_cfg.box
+        box = self.cell_cfg.scene_box
         edge = box.to_world(np.array([0.0, -box.size[1] / 2, box.size[2]]))
         along = box.rotation[:, 0]  # the top edge's direction
         d = p_c - edge
@@ -319,7 +341,8 @@ class PaperWrapEnv(gym.Env):
     def _info(self, code: SafetyCode, f_idl: np.ndarray, wrench: np.ndarray) -> dict:
         paper = self.cell.paper_state() if self.cell.has_paper else None
         return {
-            "subtask": self.kind,
+            "subtask": self.subtask,
+            "kind": self.kind,
             "step": self.t,
             "safety": int(code),
             "ik_failed": bool(code & SafetyCode.IK_FAILED),
@@ -350,7 +373,7 @@ class PaperWrapEnv(gym.Env):
         if self.kind == "fold":
             vi = cell.cm.patch.grasp_vertices[0]
             edge = cell.data.flexvert_xpos[vi]
-            H = self.cell_cfg.box.size[2]
+            H = self.cell_cfg.scene_box.size[2]
             fold_held = (
                 cell.grasp_active()
                 and float(np.linalg.norm(edge - self.path.goal)) < 0.02

@@ -94,14 +94,16 @@ def _add_table_and_box(spec: mujoco.MjSpec, cfg: CellConfig) -> None:
         condim=1,
         priority=3,
     )
-    L, W, H = cfg.box.size
-    box = wb.add_body(name="box", pos=[*cfg.box.position, H / 2], quat=_quat_yaw(cfg.box.yaw))
+    L, W, H = cfg.scene_box.size
+    box = wb.add_body(
+        name="box", pos=[*cfg.scene_box.position, H / 2], quat=_quat_yaw(cfg.scene_box.yaw)
+    )
     box.add_geom(
         name="box",
         type=mujoco.mjtGeom.mjGEOM_BOX,
         size=[L / 2, W / 2, H / 2],
         rgba=[0.62, 0.45, 0.28, 1],
-        friction=[cfg.box.friction, 0.005, 0.0001],
+        friction=[cfg.scene_box.friction, 0.005, 0.0001],
     )
     wb.add_light(pos=[0.2, 0.2, 1.5], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8])
     wb.add_camera(

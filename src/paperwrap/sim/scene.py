@@ -75,10 +75,10 @@ def _along_polyline(pts: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 def patch_geometry(cfg: CellConfig, kind: str) -> PatchGeometry:
     """Mesh and initial placement of the patch for ``kind`` in ``{"fold", "press", "pinch"}``."""
-    L, W, H = cfg.box.size
+    L, W, H = cfg.scene_box.size
     r = cfg.physics.paper_radius
     sh = cfg.sheet
-    centre, R = cfg.box.centre, cfg.box.rotation
+    centre, R = cfg.scene_box.centre, cfg.scene_box.rotation
     flap = cfg.flap_length
     if kind in ("fold", "press"):
         # The patch stops EDGE_INSET short of the box's ends: a vertex exactly on the line

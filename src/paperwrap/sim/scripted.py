@@ -59,7 +59,7 @@ class ScriptedResult:
 def start_pose(cell) -> np.ndarray:
     from paperwrap.sim.cell import tool_down_pose
 
-    L, W, H = cell.cfg.box.size
+    L, W, H = cell.cfg.scene_box.size
     r = cell.cfg.physics.paper_radius
     flap = cell.cfg.flap_length
     if cell.kind == "fold":
@@ -69,12 +69,12 @@ def start_pose(cell) -> np.ndarray:
         p = np.array([-L / 2 + 0.025, -W / 2 + PRESS_EDGE_OFFSET, H + PRESS_BULGE + 0.005])
     else:
         p = np.array([-0.075 + 0.012, -W / 2 + 0.06, H + PINCH_FIN_HEIGHT + 0.03])
-    return tool_down_pose(cell.cfg.box.to_world(p))
+    return tool_down_pose(cell.cfg.scene_box.to_world(p))
 
 
 def _fold_path(cell, prm: ScriptedParams) -> tuple[list, float]:
     """Waypoints (t, local TCP position, gripper opening) of the fold around the top edge."""
-    _L, W, H = cell.cfg.box.size
+    _L, W, H = cell.cfg.scene_box.size
     r = cell.cfg.physics.paper_radius
     flap = cell.cfg.flap_length
     R = flap - H + prm.reach_offset  # radius about the top edge that keeps the flap taut
@@ -134,10 +134,10 @@ def run_scripted(
     res = ScriptedResult()
     dt = cell.cfg.physics.timestep
     sub = cell.cfg.physics.substeps
-    L, W, H = cell.cfg.box.size
+    L, W, H = cell.cfg.scene_box.size
     q = cell.arm_q()
     T0 = cell.start_tcp()
-    p_start_local = cell.cfg.box.to_local(T0[:3, 3])
+    p_start_local = cell.cfg.scene_box.to_local(T0[:3, 3])
     if cell.kind == "fold":
         pts, duration = _fold_path(cell, prm)
 
@@ -201,7 +201,7 @@ def run_scripted(
         for _ in range(sub):
             t = cell.steps * dt * prm.speed
             p_local, grip = target(t, state)
-            T = tool_down_pose(cell.cfg.box.to_world(p_local))
+            T = tool_down_pose(cell.cfg.scene_box.to_world(p_local))
             q_new = cell.ik(T, q)
             if q_new is None:
                 res.ik_failures += 1
@@ -256,6 +256,7 @@ class NominalPath:
     box_pose: np.ndarray = field(default_factory=lambda: np.eye(4))
     box_size: tuple[float, float, float] = (0.27, 0.23, 0.05)
     kind: str = "fold"
+    subtask: str = ""  # the plan's id the scene stands for (set by the environment)
 
     def position(self, t: float) -> np.ndarray:
         """Position at time ``t`` (linear between dense waypoints, clamped at the ends)."""
@@ -282,7 +283,7 @@ def nominal_path(cell, params: ScriptedParams | None = None, n: int = 60) -> Nom
     from paperwrap.sim.builder import TOOL_DOWN
 
     prm = params or ScriptedParams()
-    L, W, H = cell.cfg.box.size
+    L, W, H = cell.cfg.scene_box.size
     r = cell.cfg.physics.paper_radius
     if cell.kind == "fold":
         pts, duration = _fold_path(cell, prm)
@@ -291,7 +292,7 @@ def nominal_path(cell, params: ScriptedParams | None = None, n: int = 60) -> Nom
         def local(t: float) -> np.ndarray:
             return _arc_interp(pts, t)
     elif cell.kind == "press":
-        p0 = cell.cfg.box.to_local(start_pose(cell)[:3, 3])
+        p0 = cell.cfg.scene_box.to_local(start_pose(cell)[:3, 3])
         z_face = H + 2 * r
         t_down, t_slide = 1.5, 4.0
         duration = t_down + t_slide
@@ -311,16 +312,16 @@ def nominal_path(cell, params: ScriptedParams | None = None, n: int = 60) -> Nom
             return np.array([x0 + (x1 - x0) * min_jerk(t / duration), y0, z_pinch])
 
     times = np.linspace(0.0, duration, n)
-    waypoints = tuple((float(t), cell.cfg.box.to_world(local(float(t)))) for t in times)
+    waypoints = tuple((float(t), cell.cfg.scene_box.to_world(local(float(t)))) for t in times)
     box_pose = np.eye(4)
-    box_pose[:3, :3] = cell.cfg.box.rotation
-    box_pose[:3, 3] = cell.cfg.box.centre
+    box_pose[:3, :3] = cell.cfg.scene_box.rotation
+    box_pose[:3, 3] = cell.cfg.scene_box.centre
     return NominalPath(
         duration=duration,
         waypoints=waypoints,
         orientation=TOOL_DOWN.copy(),
         box_pose=box_pose,
-        box_size=tuple(cell.cfg.box.size),
+        box_size=tuple(cell.cfg.scene_box.size),
         kind=cell.kind,
     )
 
@@ -329,9 +330,9 @@ def pinch_preamble(cell, opening: float = 0.0) -> None:
     """Bring the open fingers down around the standing fold and shut them (pinch reset)."""
     from paperwrap.sim.cell import tool_down_pose
 
-    W, H = cell.cfg.box.size[1], cell.cfg.box.size[2]
+    W, H = cell.cfg.scene_box.size[1], cell.cfg.scene_box.size[2]
     dt = cell.cfg.physics.timestep
-    p_start = cell.cfg.box.to_local(cell.tcp_pose()[:3, 3])
+    p_start = cell.cfg.scene_box.to_local(cell.tcp_pose()[:3, 3])
     p_pinch = np.array([-0.075 + 0.012, -W / 2 + 0.06, H + PINCH_FIN_HEIGHT - 0.010])
     q = cell.arm_q()
     steps = round(1.7 / dt)
@@ -343,7 +344,7 @@ def pinch_preamble(cell, opening: float = 0.0) -> None:
             if t < 1.0
             else FINGER_STROKE + (opening - FINGER_STROKE) * min_jerk((t - 1.0) / 0.7)
         )
-        q_new = cell.ik(tool_down_pose(cell.cfg.box.to_world(p)), q)
+        q_new = cell.ik(tool_down_pose(cell.cfg.scene_box.to_world(p)), q)
         if q_new is not None:
             q = q_new
             cell.command_joints(q)
