@@ -216,13 +216,13 @@ def test_physics_blow_up_ends_the_episode_cleanly(fold_env):
 
 
 def test_task_frame_fallbacks(fold_env):
-    box = fold_env.cell_cfg.box
-    edge = box.to_world(np.array([0.0, -box.size[1] / 2, box.size[2]]))
+    box = fold_env.cell_cfg.box  # this episode's box (its pose is drawn per seed)
+    edge = np.array([0.0, -box.size[1] / 2, box.size[2]])
     # FT: across the top edge, away from it, whatever the offset along it.
-    p = edge + np.array([0.05, -0.03, 0.04])
+    p = box.to_world(edge + np.array([0.05, -0.03, 0.04]))
     d = fold_env._fallback_direction(p)
     assert d @ box.rotation[:, 0] == pytest.approx(0.0, abs=1e-12)
-    np.testing.assert_allclose(d, np.array([0.0, -0.6, 0.8]), atol=1e-12)
+    np.testing.assert_allclose(d, box.rotation @ np.array([0.0, -0.6, 0.8]), atol=1e-12)
     press = PaperWrapEnv("press", config={"max_steps": 10})
     try:
         np.testing.assert_array_equal(press._fallback_direction(p), [0.0, 0.0, -1.0])
@@ -264,5 +264,46 @@ def test_end_fold_works_on_the_box_turned_a_quarter_turn():
         goal = env.cell_cfg.scene_box.to_local(env.path.goal)
         assert -L / 2 < goal[1] < -L / 2 + env.cell_cfg.flap_length
         assert goal[2] > H
+    finally:
+        env.close()
+
+
+def test_each_seed_draws_its_box_pose_and_material_within_the_configured_spread():
+    rnd = {"box_shift": 0.003, "box_yaw": 0.0174, "material_spread": 0.05}
+    env = PaperWrapEnv("press", config={"randomization": rnd})
+    try:
+        nominal_box = env.cell_cfg.box
+        _, a = env.reset(seed=3)
+        stiff_a = env.cell.model.flex_stiffness.copy()
+        box_a = env.cell.model.body("box").pos.copy()
+        tear_a = env.cell.monitor.tear_threshold
+        _, b = env.reset(seed=3)
+        _, c = env.reset(seed=4)
+        assert a["randomization"] == b["randomization"] != c["randomization"]
+        d = a["randomization"]
+        assert all(abs(x) <= 0.003 for x in d["box_shift_m"]) and abs(d["box_yaw_rad"]) <= 0.0174
+        assert abs(d["young_scale"] - 1) <= 0.05 and abs(d["strength_scale"] - 1) <= 0.05
+        # The simulated box sits where the draw put it, and the stiffness/threshold follow it.
+        expect = np.array(nominal_box.position) + np.array(d["box_shift_m"])
+        np.testing.assert_allclose(box_a[:2], expect, atol=1e-12)
+        env.reset(seed=3)
+        np.testing.assert_array_equal(env.cell.model.flex_stiffness, stiff_a)
+        assert env.cell.monitor.tear_threshold == tear_a
+        # The chained sheet moved with the box: it still lies over the box's top face.
+        pos = env.cell_cfg.scene_box.to_local(env.cell.data.flexvert_xpos)
+        H = env.cell_cfg.box.size[2]
+        assert np.max(pos[:, 2]) == pytest.approx(H, abs=0.03)
+        assert not env.cell.torn
+    finally:
+        env.close()
+
+
+def test_no_randomization_keeps_the_configured_cell():
+    off = {"box_shift": 0.0, "box_yaw": 0.0, "material_spread": 0.0}
+    env = PaperWrapEnv("fold", config={"randomization": off})
+    try:
+        cell = env.cell
+        _, info = env.reset(seed=0)
+        assert env.cell is cell and info["randomization"]["young_scale"] == 1.0
     finally:
         env.close()

@@ -136,12 +136,14 @@ def render(
 
 @app.command()
 def sweep(
-    subtasks: str = typer.Option("FT-1,CT1-1,CT2-1", help="comma-separated subtasks"),
+    subtasks: str = typer.Option(
+        "FT-1,CT1-2,CT2-1", help="comma-separated subtasks (simulated ids)"
+    ),
     papers: str = typer.Option("thin,medium,thick", help="comma-separated papers"),
     levels: int = typer.Option(5, min=2, help="force levels (kp levels for CT2)"),
     runs: int = typer.Option(5, min=1, help="runs (seeds) per level"),
     offsets: str = typer.Option("0,20", help="FT lateral offsets of the fold end [mm]"),
-    quick: bool = typer.Option(False, help="FT-1 and CT1-1, all papers, 5 levels x 5 runs"),
+    quick: bool = typer.Option(False, help="FT-1 and CT1-2, all papers, 5 levels x 5 runs"),
     workers: int = typer.Option(2, min=1, help="processes"),
     out: Path = typer.Option(Path("runs/sweep"), help="output folder (table, plot)"),
     json_out: bool = typer.Option(False, "--json", help="print one JSON object as the last line"),
@@ -153,7 +155,7 @@ def sweep(
     from paperwrap.config.env import EnvConfig
     from paperwrap.experiments.sweep import rows_json, run_sweep, save_plot
 
-    subs = ["FT-1", "CT1-1"] if quick else [s.strip() for s in subtasks.split(",") if s.strip()]
+    subs = ["FT-1", "CT1-2"] if quick else [s.strip() for s in subtasks.split(",") if s.strip()]
     if quick:
         levels, runs = max(levels, 5), max(runs, 5)
     rows = run_sweep(

@@ -127,6 +127,9 @@ class PaperWrapEnv(gym.Env):
             chained_sheet(cell_cfg, kind) if paper and self.cfg.start == "chained" else None
         )
         self.cell_cfg = cell_cfg
+        self._base_cell_cfg = cell_cfg  # the configured cell; each episode draws around it
+        self._nominal_stiffness: tuple | None = None
+        self.episode_draws: dict = {}
         self.nominal = make_nominal(nominal)
         self.actions = ActionMap(self.cfg)
         self.controller = HybridController(max_linear_speed=self.cfg.max_linear_speed)
@@ -149,8 +152,9 @@ class PaperWrapEnv(gym.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
+        sheet = self._randomize_cell()
         cell = self.cell
-        cell.reset(seed=int(self.np_random.integers(2**31)), sheet=self._sheet)
+        cell.reset(seed=int(self.np_random.integers(2**31)), sheet=sheet)
         noise = self.cfg.randomization.start_noise
         if noise > 0:
             # Start-pose noise: a few millimetres, as a real trial never starts exactly there.
@@ -183,7 +187,9 @@ class PaperWrapEnv(gym.Env):
         self.prev_pe = pose_error(self.T_via, T)
         self._outcome = None
         cell.wrench_mean()  # start the policy-step average afresh
-        return self._observation(np.zeros(6)), self._info(SafetyCode.OK, np.zeros(3), np.zeros(6))
+        info = self._info(SafetyCode.OK, np.zeros(3), np.zeros(6))
+        info["randomization"] = dict(self.episode_draws)
+        return self._observation(np.zeros(6)), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         if self._outcome is not None:
@@ -290,6 +296,60 @@ class PaperWrapEnv(gym.Env):
         return obs, float(reward), bool(terminated), bool(truncated), info
 
     # ------------------------------------------------------------------ helpers
+    def _randomize_cell(self):
+        """Draw this episode's box pose and material spread (EnvConfig.randomization).
+
+        The box is moved by rebuilding the cell (≈ 20–50 ms) with the drawn pose; the chained
+        start sheet moves rigidly with it. The material spread scales the compiled membrane and
+        bending stiffness (both ∝ E) and the tear threshold (∝ strength) of the nominal paper,
+        which keeps the calibration of the nominal material (sim/calibration.py) valid.
+        Returns the start sheet for this episode.
+        """
+        rnd = self.cfg.randomization
+        rng = self.np_random
+        base = self._base_cell_cfg
+        shift = rng.uniform(-rnd.box_shift, rnd.box_shift, 2)
+        dyaw = float(rng.uniform(-rnd.box_yaw, rnd.box_yaw))
+        e_scale, strength_scale = 1.0 + rng.uniform(-rnd.material_spread, rnd.material_spread, 2)
+        sheet = self._sheet
+        if rnd.box_shift > 0 or rnd.box_yaw > 0:
+            box = base.box.model_copy(
+                update={
+                    "position": (base.box.position[0] + shift[0], base.box.position[1] + shift[1]),
+                    "yaw": base.box.yaw + dyaw,
+                }
+            )
+            cfg = base.model_copy(update={"box": box})
+            self.cell.close()
+            self.cell = PaperCell(cfg, self.kind, paper=self.cell.has_paper)
+            self.cell_cfg = cfg
+            if sheet is not None:
+                old, new = base.scene_box, cfg.scene_box
+                moved = new.to_world(old.to_local(sheet.positions))
+                sheet = dataclasses.replace(sheet, positions=moved)
+        m, mon = self.cell.model, self.cell.monitor
+        if mon is not None:
+            if (
+                self._nominal_stiffness is None
+                or self._nominal_stiffness[0].shape != m.flex_stiffness.shape
+            ):
+                self._nominal_stiffness = (
+                    m.flex_stiffness.copy(),
+                    m.flex_bending.copy(),
+                    float(mon.tear_threshold),
+                )
+            stiff, bend, tear = self._nominal_stiffness
+            m.flex_stiffness[:] = stiff * e_scale
+            m.flex_bending[:] = bend * e_scale
+            mon.tear_threshold = tear * strength_scale
+        self.episode_draws = {
+            "box_shift_m": shift.tolist(),
+            "box_yaw_rad": dyaw,
+            "young_scale": float(e_scale),
+            "strength_scale": float(strength_scale),
+        }
+        return sheet
+
     def _fallback_direction(self, p_c: np.ndarray) -> np.ndarray:
         """Task-frame force direction when planes P and Q are undefined.
 

@@ -16,9 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
+from paperwrap.envs.subtasks import subtask_scene
+
 __all__ = ["SweepRow", "run_sweep", "save_plot"]
 
-KIND_OF = {"FT-1": "fold", "CT1-1": "press", "CT2-1": "pinch"}
 # Fixed gains of the sweep, normalised: position gains at 3/4 of their log range, force gains
 # at the middle. Chosen once, before any sweep was run, and not changed to shape a table.
 KP_FIXED = 0.5
@@ -44,7 +45,7 @@ def _episode(args: tuple) -> str:
     subtask, paper, level, offset, seed, kp_axis = args
     from paperwrap.envs import PaperWrapEnv
 
-    env = PaperWrapEnv(KIND_OF[subtask], material=paper, config={"nominal_lateral_offset": offset})
+    env = PaperWrapEnv(subtask=subtask, material=paper, config={"nominal_lateral_offset": offset})
     try:
         env.reset(seed=seed)
         a = np.zeros(13, dtype=np.float32)
@@ -79,12 +80,11 @@ def run_sweep(
     grid = np.linspace(-1.0, 1.0, levels)
     jobs, keys = [], []
     for subtask in subtasks:
-        if subtask not in KIND_OF:
-            raise ValueError(f"unknown subtask '{subtask}': use {sorted(KIND_OF)}")
-        kp_axis = KIND_OF[subtask] == "pinch"
+        kind = subtask_scene(subtask).kind  # a clear error for unknown or unsimulated ids
+        kp_axis = kind == "pinch"
         for paper in papers:
             for level in grid:
-                for off in offsets_mm if subtask == "FT-1" else [0.0]:
+                for off in offsets_mm if kind == "fold" else [0.0]:
                     for r in range(runs):
                         jobs.append((subtask, paper, float(level), off / 1e3, seed + r, kp_axis))
                         keys.append((subtask, paper, float(level), off))
@@ -98,7 +98,7 @@ def run_sweep(
     out = []
     for (subtask, paper, level, off), outs in rows.items():
         n = len(outs)
-        kp_axis = KIND_OF[subtask] == "pinch"
+        kp_axis = subtask_scene(subtask).kind == "pinch"
         out.append(
             SweepRow(
                 subtask=subtask,
