@@ -44,13 +44,20 @@ def test_wrong_config_key_is_a_clear_error(tmp_path):
 
 def test_demo_writes_video_png_and_metrics(tmp_path):
     out = tmp_path / "demo"
-    result = runner.invoke(app, ["demo", "--out", str(out), "--scenes", "pinch", "--json"])
+    result = runner.invoke(app, ["demo", "--out", str(out), "--subtasks", "CT2-3", "--json"])
     assert result.exit_code == 0, result.output
-    assert (out / "pinch.mp4").stat().st_size > 10_000
-    assert (out / "pinch.png").stat().st_size > 10_000
+    assert (out / "CT2-3.mp4").stat().st_size > 10_000
+    assert (out / "CT2-3.png").stat().st_size > 10_000
     metrics = json.loads(result.output.strip().splitlines()[-1])
-    assert set(metrics) == {"pinch"}
-    assert metrics["pinch"]["crease_formed"] is True
+    assert set(metrics) == {"CT2-3"}
+    assert metrics["CT2-3"]["scene"] == "pinch"
+    assert metrics["CT2-3"]["crease_formed"] is True
+
+
+def test_demo_refuses_an_unsimulated_subtask(tmp_path):
+    result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--subtasks", "CT1-5"])
+    assert result.exit_code == 2
+    assert "not simulated" in result.output
 
 
 def test_plan_prints_16_subtasks_and_saves_a_plot(tmp_path):

@@ -31,43 +31,69 @@ def demo(
     out: Path = typer.Option(Path("runs/demo"), help="output folder for video, PNG and metrics"),
     material: str = typer.Option("medium", help="paper: thin, medium, thick"),
     config: Path | None = typer.Option(None, help="JSON file with cell settings"),
-    scenes: str = typer.Option(",".join(SCENES), help="comma-separated scenes to run"),
+    subtasks: str = typer.Option(
+        "all", help="comma-separated subtask ids, or 'all': every simulated one in plan order"
+    ),
+    scenes: str | None = typer.Option(
+        None, help="comma-separated scene kinds instead (fold, press, pinch: FT-1, CT1-2, CT2-1)"
+    ),
     press_force: float = typer.Option(2.0, help="press scene: target normal force [N]"),
     chain: bool = typer.Option(True, help="press the flap the fold left (else the press scene)"),
     json_out: bool = typer.Option(False, "--json", help="print one JSON object as the last line"),
 ) -> None:
-    """Run the scripted demo of the cell (fold, press, pinch): video, PNG and paper metrics."""
+    """Run the scripted wrap subtasks in plan order on the cell: video, PNG and paper metrics.
+
+    Every subtask the cell simulates runs with the scripted expert; the turntable presents its
+    side; each press starts from the sheet the fold before it left. Subtasks the cell does not
+    simulate yet are listed and skipped.
+    """
     from rich.console import Console
     from rich.table import Table
     from tqdm import tqdm
 
+    from paperwrap.envs.subtasks import DEFAULT_SUBTASK, UNSIMULATED, subtask_scene
     from paperwrap.sim import PaperCell, ScriptedParams, run_scripted
     from paperwrap.sim.video import save_contact_sheet, save_video
+    from paperwrap.task import make_plan
 
     cfg = _cell_config(material, config)
     console = Console()
+    if scenes is not None:
+        kinds = [s.strip() for s in scenes.split(",") if s.strip()]
+        for kind in kinds:
+            if kind not in SCENES:
+                raise typer.BadParameter(f"unknown scene '{kind}': use {', '.join(SCENES)}")
+        ids = [DEFAULT_SUBTASK[k] for k in kinds]
+    elif subtasks == "all":
+        ids = [s for s in make_plan(cfg).ids if s not in UNSIMULATED]
+        skipped = [s for s in make_plan(cfg).ids if s in UNSIMULATED]
+        console.print(f"not simulated yet (no vertical-face press scene): {', '.join(skipped)}")
+    else:
+        ids = [s.strip() for s in subtasks.split(",") if s.strip()]
+    for sid in ids:
+        try:
+            subtask_scene(sid)
+        except ValueError as exc:
+            raise typer.BadParameter(str(exc)) from None
     out.mkdir(parents=True, exist_ok=True)
     summary = {}
     all_frames = []
-    last_fold = None  # the fold's cell: the press starts from the sheet it left
-    kinds = [s.strip() for s in scenes.split(",") if s.strip()]
-    for kind in kinds:
-        if kind not in SCENES:
-            raise typer.BadParameter(f"unknown scene '{kind}': use {', '.join(SCENES)}")
-    for kind in tqdm(kinds, desc="scenes", unit="scene"):
-        cell = PaperCell(cfg, kind)
+    last_fold: dict[str, PaperCell] = {}  # per presented side: the press presses what it left
+    for k, sid in enumerate(tqdm(ids, desc="subtasks", unit="subtask")):
+        scene = subtask_scene(sid)
+        cell = PaperCell(cfg.model_copy(update={"presented": scene.presented}), scene.kind)
         sheet = None
-        if chain and kind == "press" and last_fold is not None:
-            sheet = last_fold.sheet_state(source="the demo's fold")
+        if chain and scene.kind == "press" and scene.presented in last_fold:
+            sheet = last_fold[scene.presented].sheet_state(source="the demo's fold")
         res = run_scripted(
-            cell, ScriptedParams(press_force=press_force), record_every=2, sheet=sheet
+            cell, ScriptedParams(press_force=press_force), record_every=2, sheet=sheet, seed=k
         )
-        if kind == "fold":
-            last_fold = cell
         crease, frac = cell.monitor.crease_formed(cell.data)
         last = res.paper[-1]
         forces = [float(abs(w[2])) for w in res.wrench]
-        summary[kind] = {
+        summary[sid] = {
+            "scene": scene.kind,
+            "presented": scene.presented,
             "torn": last.torn,
             "peak_tear_ratio": max(p.tear_ratio for p in res.paper),
             "crease_formed": crease,
@@ -79,22 +105,28 @@ def demo(
             "ik_failures": res.ik_failures,
             "slipped": res.slipped,
         }
-        save_video(res.frames, out / f"{kind}.mp4", fps=1.0 / (2 * cfg.physics.policy_dt))
-        save_contact_sheet(res.frames, out / f"{kind}.png")
+        save_video(res.frames, out / f"{sid}.mp4", fps=1.0 / (2 * cfg.physics.policy_dt))
+        save_contact_sheet(res.frames, out / f"{sid}.png")
         all_frames += res.frames
-        if kind != "fold":
+        if scene.kind == "fold":
+            if scene.presented in last_fold:
+                last_fold[scene.presented].close()
+            last_fold[scene.presented] = cell
+        else:
             cell.close()
-    if last_fold is not None:
-        last_fold.close()
+    for c in last_fold.values():
+        c.close()
     if all_frames:
         save_video(all_frames, out / "demo.mp4", fps=1.0 / (2 * cfg.physics.policy_dt))
     (out / "metrics.json").write_text(json.dumps(summary, indent=2))
     table = Table(title=f"paper metrics ({cfg.paper.name} paper)")
-    for col in ("scene", "torn", "peak tear", "crease", "retained", "wrinkled", "max |F| N"):
+    for col in ("subtask", "scene", "torn", "peak tear", "crease", "retained", "wrinkled"):
         table.add_column(col)
-    for kind, m in summary.items():
+    table.add_column("max |F| N")
+    for sid, m in summary.items():
         table.add_row(
-            kind,
+            sid,
+            f"{m['scene']} ({m['presented']})",
             str(m["torn"]),
             f"{m['peak_tear_ratio']:.2f}",
             str(m["crease_formed"]),

@@ -263,8 +263,14 @@ class PaperMonitor:
         n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])  # area-weighted normals
         below = (cv < -band) & (cv >= -band - FOLD_SIDE_WIDTH)
         above = (cv > band) & (cv <= band + FOLD_SIDE_WIDTH)
+        # A short flap (an end flap only 1–2 cm over the top edge) may end inside the band:
+        # then its outermost row of triangles is the side that is read.
+        if not below.any() and cv.min() < 0:
+            below = cv <= cv.min() + 1e-9
+        if not above.any() and cv.max() > 0:
+            above = cv >= cv.max() - 1e-9
         if not below.any() or not above.any():
-            raise RuntimeError("the fold line has no sheet beyond its band on one side")
+            raise RuntimeError("the fold line has no sheet on one side")
         n1, n2 = n[below].sum(axis=0), n[above].sum(axis=0)
         cos = float(n1 @ n2 / (np.linalg.norm(n1) * np.linalg.norm(n2)))
         return math.acos(min(1.0, max(-1.0, cos)))
