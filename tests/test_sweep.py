@@ -24,10 +24,47 @@ def test_sweep_rows_are_fractions_of_real_outcomes(tmp_path):
         "tear",
         "wrinkle",
         "offset_mm",
+        "kf",
+        "kp_force",
     } <= set(data["rows"][0])
+    assert data["premise"] == []  # CT2 has no force series
     assert save_plot(rows, tmp_path / "sweep.png").stat().st_size > 5_000
 
 
 def test_unknown_subtask_is_refused():
     with pytest.raises(ValueError, match="unknown subtask"):
         run_sweep(["FT-9"], ["medium"], 2, 1, [0.0], workers=1, progress=False)
+
+
+def _row(f_r, **outcomes):
+    from paperwrap.experiments.sweep import SweepRow
+
+    base = dict(success=0.0, tear=0.0, wrinkle=0.0, no_crease=0.0, not_reached=0.0)
+    base.update(outcomes)
+    return SweepRow("CT1-2", "medium", f_r, 0.75, 0.0, -1.0, 1e-4, 5, **base)
+
+
+def test_premise_band_needs_all_three_parts():
+    from paperwrap.experiments.sweep import premise_bands
+
+    good = [
+        _row(0.0, not_reached=1.0),
+        _row(6.25, success=0.8, tear=0.2),
+        _row(12.5, tear=0.6, not_reached=0.4),
+    ]
+    (b,) = premise_bands(good)
+    assert b.band and b.best_f_r == 6.25 and b.best_success == 0.8
+    # The smallest force succeeding (the FT finding) breaks the premise.
+    (b,) = premise_bands([_row(0.0, success=1.0), *good[1:]])
+    assert not b.low_fails and not b.band
+    # No middle force that mostly succeeds.
+    (b,) = premise_bands([good[0], _row(6.25, success=0.4, tear=0.6), good[2]])
+    assert not b.middle_succeeds and not b.band
+    # The largest force still mostly succeeding.
+    (b,) = premise_bands([*good[:2], _row(12.5, success=0.6, tear=0.4)])
+    assert not b.high_damages
+
+
+def test_force_gain_out_of_range_is_refused():
+    with pytest.raises(ValueError, match=r"force gain 2\.0"):
+        run_sweep(["FT-1"], ["medium"], 2, 1, [0.0], force_gains=[2.0], workers=1, progress=False)

@@ -175,6 +175,9 @@ def sweep(
     levels: int = typer.Option(5, min=2, help="force levels (kp levels for CT2)"),
     runs: int = typer.Option(5, min=1, help="runs (seeds) per level"),
     offsets: str = typer.Option("0,20", help="FT lateral offsets of the fold end [mm]"),
+    force_gains: str = typer.Option(
+        "-1,0", help="fixed force gains Kp_f (normalised in [-1, 1]), one series each"
+    ),
     quick: bool = typer.Option(False, help="FT-1 and CT1-2, all papers, 5 levels x 5 runs"),
     workers: int = typer.Option(2, min=1, help="processes"),
     out: Path = typer.Option(Path("runs/sweep"), help="output folder (table, plot)"),
@@ -185,7 +188,7 @@ def sweep(
     from rich.table import Table
 
     from paperwrap.config.env import EnvConfig
-    from paperwrap.experiments.sweep import rows_json, run_sweep, save_plot
+    from paperwrap.experiments.sweep import premise_bands, rows_json, run_sweep, save_plot
 
     subs = ["FT-1", "CT1-2"] if quick else [s.strip() for s in subtasks.split(",") if s.strip()]
     if quick:
@@ -196,6 +199,7 @@ def sweep(
         levels,
         runs,
         [float(o) for o in offsets.split(",") if o.strip()],
+        force_gains=[float(k) for k in force_gains.split(",") if k.strip()],
         workers=workers,
     )
     f_max = EnvConfig().f_max
@@ -209,6 +213,7 @@ def sweep(
         "paper",
         "f_r",
         "kp",
+        "kf",
         "offset mm",
         "runs",
         "success",
@@ -224,6 +229,7 @@ def sweep(
             r.paper,
             f"{r.f_r:.1f}",
             f"{r.kp_scale:.2f}",
+            f"{r.kf:+.1f}",
             f"{r.offset_mm:.0f}",
             str(r.runs),
             f"{r.success:.2f}",
@@ -232,7 +238,21 @@ def sweep(
             f"{r.no_crease:.2f}",
             f"{r.not_reached:.2f}",
         )
-    Console().print(table)
+    console = Console()
+    console.print(table)
+    bands = Table(title="the premise: low f_r fails, high f_r damages, a middle f_r succeeds")
+    for col in ("subtask", "paper", "kf", "low fails", "high damages", "middle succeeds"):
+        bands.add_column(col)
+    bands.add_column("best f_r (success)")
+    for b in premise_bands(rows):
+        bands.add_row(
+            b.subtask,
+            b.paper,
+            f"{b.kf:+.1f}",
+            *("yes" if x else "no" for x in (b.low_fails, b.high_damages, b.middle_succeeds)),
+            f"{b.best_f_r:.1f} ({b.best_success:.0%})",
+        )
+    console.print(bands)
     typer.echo(f"plot: {plot}")
     if json_out:
         print(text)

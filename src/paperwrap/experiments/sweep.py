@@ -5,6 +5,12 @@ spread over [0, f_max] (FT, CT1), or the position-gain scale over its range (CT2
 force axis), per subtask and paper, several seeds each. Every row counts the outcomes the
 environment read off the simulated sheet. A lateral offset of the fold's end point probes the
 seed's other cause of tears (misalignment); every row carries `offset_mm`.
+
+The force gain Kp_f is a second fixed axis (`force_gains`, normalised, rows carry `kf` and
+`kp_force`): it sets how fast the force loop drives the tool, and so how hard a press meets the
+face. `premise_bands` reads the seed's premise off the rows: the smallest f_r mostly fails
+without a tear, the largest mostly tears or wrinkles (or hits the force limit), and some f_r in
+between mostly succeeds.
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ import numpy as np
 
 from paperwrap.envs.subtasks import subtask_scene
 
-__all__ = ["SweepRow", "run_sweep", "save_plot"]
+__all__ = ["PremiseBand", "SweepRow", "premise_bands", "rows_json", "run_sweep", "save_plot"]
 
 # Fixed gains of the sweep, normalised: position gains at 3/4 of their log range, force gains
 # at the middle. Chosen once, before any sweep was run, and not changed to shape a table.
@@ -33,6 +39,8 @@ class SweepRow:
     f_r: float
     kp_scale: float
     offset_mm: float
+    kf: float  # normalised force gain of the row (fixed across its f_r levels)
+    kp_force: float  # the same in m/(N·s)
     runs: int
     success: float
     tear: float
@@ -42,7 +50,7 @@ class SweepRow:
 
 
 def _episode(args: tuple) -> str:
-    subtask, paper, level, offset, seed, kp_axis = args
+    subtask, paper, level, offset, seed, kp_axis, kf = args
     from paperwrap.envs import PaperWrapEnv
 
     env = PaperWrapEnv(subtask=subtask, material=paper, config={"nominal_lateral_offset": offset})
@@ -50,7 +58,7 @@ def _episode(args: tuple) -> str:
         env.reset(seed=seed)
         a = np.zeros(13, dtype=np.float32)
         a[:6] = level if kp_axis else KP_FIXED
-        a[6:12] = KF_FIXED
+        a[6:12] = kf
         a[12] = -1.0 if kp_axis else level
         while True:
             *_, terminated, truncated, info = env.step(a)
@@ -67,27 +75,36 @@ def run_sweep(
     runs: int,
     offsets_mm: list[float],
     *,
+    force_gains: list[float] = (KF_FIXED,),
     workers: int = 2,
     seed: int = 1000,
     progress: bool = True,
 ) -> list[SweepRow]:
-    """All combinations; returns one row per (subtask, paper, level, offset)."""
+    """All combinations; returns one row per (subtask, paper, level, offset, force gain)."""
     from tqdm import tqdm
 
     from paperwrap.config.env import EnvConfig
+    from paperwrap.envs.actions import ActionMap
 
-    f_max = EnvConfig().f_max
+    for kf in force_gains:
+        if not -1.0 <= kf <= 1.0:
+            raise ValueError(f"force gain {kf} must be a normalised action value in [-1, 1]")
+    env_cfg = EnvConfig()
+    f_max = env_cfg.f_max
+    action_map = ActionMap(env_cfg)
     grid = np.linspace(-1.0, 1.0, levels)
     jobs, keys = [], []
     for subtask in subtasks:
         kind = subtask_scene(subtask).kind  # a clear error for unknown or unsimulated ids
         kp_axis = kind == "pinch"
         for paper in papers:
-            for level in grid:
-                for off in offsets_mm if kind == "fold" else [0.0]:
-                    for r in range(runs):
-                        jobs.append((subtask, paper, float(level), off / 1e3, seed + r, kp_axis))
-                        keys.append((subtask, paper, float(level), off))
+            for kf in [KF_FIXED] if kp_axis else force_gains:
+                for level in grid:
+                    for off in offsets_mm if kind == "fold" else [0.0]:
+                        for r in range(runs):
+                            job = (subtask, paper, float(level), off / 1e3, seed + r, kp_axis, kf)
+                            jobs.append(job)
+                            keys.append((subtask, paper, float(level), off, float(kf)))
     with ProcessPoolExecutor(max_workers=workers) as pool:
         outcomes = list(
             tqdm(pool.map(_episode, jobs), total=len(jobs), desc="sweep", disable=not progress)
@@ -96,7 +113,7 @@ def run_sweep(
     for key, outcome in zip(keys, outcomes, strict=True):
         rows.setdefault(key, []).append(outcome)
     out = []
-    for (subtask, paper, level, off), outs in rows.items():
+    for (subtask, paper, level, off, kf), outs in rows.items():
         n = len(outs)
         kp_axis = subtask_scene(subtask).kind == "pinch"
         out.append(
@@ -108,6 +125,8 @@ def run_sweep(
                 if kp_axis
                 else round(0.5 * (KP_FIXED + 1.0), 3),
                 offset_mm=off,
+                kf=kf,
+                kp_force=float(action_map.gains(np.full(13, kf))[0].kp_force[0]),
                 runs=n,
                 success=outs.count("success") / n,
                 tear=outs.count("tear") / n,
@@ -120,33 +139,96 @@ def run_sweep(
 
 
 def save_plot(rows: list[SweepRow], path: Path) -> Path:
-    """Outcome fractions against f_r (or kp scale), one panel per subtask and paper."""
+    """Outcome fractions against f_r (or kp scale), one panel per subtask, paper and kf."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    panels = sorted({(r.subtask, r.paper) for r in rows if r.offset_mm == 0.0})
-    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.2), squeeze=False)
-    for ax, (subtask, paper) in zip(axes[0], panels, strict=True):
+    panels = sorted({(r.subtask, r.paper, r.kf) for r in rows if r.offset_mm == 0.0})
+    ncol = min(len(panels), 6)
+    nrow = -(-len(panels) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol, 3.0 * nrow), squeeze=False)
+    for ax in axes.flat[len(panels) :]:
+        ax.axis("off")
+    for ax, (subtask, paper, kf) in zip(axes.flat, panels, strict=False):
         sel = sorted(
-            (r for r in rows if (r.subtask, r.paper) == (subtask, paper) and r.offset_mm == 0),
+            (
+                r
+                for r in rows
+                if (r.subtask, r.paper, r.kf) == (subtask, paper, kf) and r.offset_mm == 0
+            ),
             key=lambda r: (r.f_r, r.kp_scale),
         )
         x = [r.kp_scale if subtask.startswith("CT2") else r.f_r for r in sel]
         for name in ("success", "tear", "wrinkle", "no_crease", "not_reached"):
             ax.plot(x, [getattr(r, name) for r in sel], marker="o", label=name)
-        ax.set_title(f"{subtask}, {paper}")
+        title = f"{subtask}, {paper}" + ("" if subtask.startswith("CT2") else f", kf {kf:+.1f}")
+        ax.set_title(title, fontsize=9)
         ax.set_xlabel("kp scale" if subtask.startswith("CT2") else "f_r [N]")
         ax.set_ylim(-0.05, 1.05)
     axes[0][0].set_ylabel("fraction of runs")
-    axes[0][-1].legend(fontsize=7)
+    axes.flat[min(len(panels), ncol) - 1].legend(fontsize=7)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
 
 
+@dataclass
+class PremiseBand:
+    """The seed's premise read off one (subtask, paper, force gain) series of aligned rows."""
+
+    subtask: str
+    paper: str
+    kf: float
+    low_fails: bool  # smallest f_r: mostly (> ½) neither success nor tear (slack, no crease)
+    high_damages: bool  # largest f_r: mostly tear, wrinkle or force stop (not reached)
+    middle_succeeds: bool  # some f_r strictly between: mostly success
+    best_f_r: float  # the f_r with the most successes
+    best_success: float
+
+    @property
+    def band(self) -> bool:
+        return self.low_fails and self.high_damages and self.middle_succeeds
+
+
+def premise_bands(rows: list[SweepRow]) -> list[PremiseBand]:
+    """One verdict per force series (FT and CT1 rows with offset 0)."""
+    out = []
+    series = sorted(
+        {(r.subtask, r.paper, r.kf) for r in rows if r.offset_mm == 0.0}
+        - {(r.subtask, r.paper, r.kf) for r in rows if r.subtask.startswith("CT2")}
+    )
+    for subtask, paper, kf in series:
+        sel = sorted(
+            (r for r in rows if (r.subtask, r.paper, r.kf) == (subtask, paper, kf)),
+            key=lambda r: r.f_r,
+        )
+        sel = [r for r in sel if r.offset_mm == 0.0]
+        if len(sel) < 3:
+            continue
+        low, high, middle = sel[0], sel[-1], sel[1:-1]
+        best = max(sel, key=lambda r: r.success)
+        out.append(
+            PremiseBand(
+                subtask=subtask,
+                paper=paper,
+                kf=kf,
+                low_fails=low.success + low.tear < 0.5,
+                # At the largest force the tool tears, wrinkles, or stops on the force limit
+                # before the end (counted as not reached).
+                high_damages=high.tear + high.wrinkle + high.not_reached > 0.5
+                and high.success < 0.5,
+                middle_succeeds=any(r.success > 0.5 for r in middle),
+                best_f_r=best.f_r,
+                best_success=best.success,
+            )
+        )
+    return out
+
+
 def rows_json(rows: list[SweepRow], f_max: float) -> str:
-    return json.dumps({"f_max": f_max, "rows": [asdict(r) for r in rows]})
+    premise = [{**asdict(b), "band": b.band} for b in premise_bands(rows)]
+    return json.dumps({"f_max": f_max, "rows": [asdict(r) for r in rows], "premise": premise})
