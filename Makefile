@@ -15,6 +15,8 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip==24.3.1
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	# MediaPipe's HandLandmarker bundle, zipped from the mediapipe==0.10.21 wheel's models.
+	$(BIN)/python scripts/build_hand_bundle.py
 	touch $(STAMP)
 
 run: $(STAMP)

@@ -17,6 +17,12 @@ app = typer.Typer(
 )
 SCENES = ("fold", "press", "pinch")
 
+from paperwrap.cli_cmds import demos as _demos_cmd  # noqa: E402
+from paperwrap.cli_cmds import il as _il_cmd  # noqa: E402
+
+app.add_typer(_demos_cmd.app, name="demos")
+app.add_typer(_il_cmd.app, name="il")
+
 
 def _cell_config(material: str, config: Path | None):
     from paperwrap.config import load_cell_config

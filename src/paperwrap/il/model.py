@@ -1,0 +1,92 @@
+"""The trained IL model: the phase net and one skill net per phase, saved as safetensors + JSON.
+
+A model folder holds ``phase.safetensors``, ``skill_FT.safetensors``, ``skill_CT1.safetensors``,
+``skill_CT2.safetensors`` and ``model.json`` (the resolved training config, n_IL, the mean
+demonstrated via-point step per phase and the losses). The committed one is
+``paperwrap/data/il/``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from safetensors.torch import load_file, save_file
+
+from paperwrap.demos.dataset import PHASES
+from paperwrap.il.nets import PhaseNet, SkillNet
+from paperwrap.il.relabel import direction_label
+
+__all__ = ["DEFAULT_MODEL_DIR", "ILModel", "ModelError"]
+
+DEFAULT_MODEL_DIR = Path(__file__).resolve().parents[1] / "data" / "il"
+
+
+class ModelError(FileNotFoundError):
+    """A model folder that is missing or incomplete; the message says how to make one."""
+
+
+@dataclass
+class ILModel:
+    phase_net: PhaseNet
+    skills: dict[str, SkillNet]
+    meta: dict
+
+    @property
+    def n_il(self) -> int:
+        return int(self.meta["n_il"])
+
+    def save(self, folder: str | Path) -> Path:
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        save_file(self.phase_net.state_dict(), folder / "phase.safetensors")
+        for ph, net in self.skills.items():
+            save_file(net.state_dict(), folder / f"skill_{ph}.safetensors")
+        (folder / "model.json").write_text(json.dumps(self.meta, indent=2))
+        return folder
+
+    @staticmethod
+    def load(folder: str | Path | None = None) -> ILModel:
+        folder = Path(folder) if folder is not None else DEFAULT_MODEL_DIR
+        files = ["model.json", "phase.safetensors", *(f"skill_{p}.safetensors" for p in PHASES)]
+        missing = [f for f in files if not (folder / f).exists()]
+        if missing:
+            raise ModelError(
+                f"IL model folder {folder} lacks {', '.join(missing)}: train one with "
+                "`paperwrap il train --data FILE --out DIR` and pass DIR (the committed model "
+                "is paperwrap/data/il)"
+            )
+        meta = json.loads((folder / "model.json").read_text())
+        phase = PhaseNet()
+        phase.load_state_dict(load_file(folder / "phase.safetensors"))
+        skills = {}
+        for p in PHASES:
+            net = SkillNet()
+            net.load_state_dict(load_file(folder / f"skill_{p}.safetensors"))
+            skills[p] = net.eval()
+        return ILModel(phase.eval(), skills, meta)
+
+    # ---------------------------------------------------------------- inference (numpy)
+    @torch.no_grad()
+    def phase_probs(self, p_c: np.ndarray, v: np.ndarray) -> np.ndarray:
+        logits = self.phase_net(_t(p_c), _t(v))
+        return torch.softmax(logits, dim=-1).numpy().astype(float)
+
+    def phase(self, p_c: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Phase index (…,) into PHASES."""
+        return np.argmax(self.phase_probs(p_c, v), axis=-1)
+
+    @torch.no_grad()
+    def via(
+        self, phase: str, p_c: np.ndarray, p_g: np.ndarray, l_d: np.ndarray | None = None
+    ) -> np.ndarray:
+        if l_d is None:
+            l_d = direction_label(np.asarray(p_g)[..., :3] - np.asarray(p_c)[..., :3])
+        return self.skills[phase](_t(p_c), _t(p_g), _t(l_d)).numpy().astype(float)
+
+
+def _t(x: np.ndarray) -> torch.Tensor:
+    return torch.as_tensor(np.asarray(x), dtype=torch.float32)

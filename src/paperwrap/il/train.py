@@ -1,0 +1,171 @@
+"""Training of the phase net and the three skill nets from a demonstration file.
+
+Deterministic from the seed (torch and numpy seeded, deterministic kernels, one thread). A run
+folder holds ``config.json`` (the resolved config), ``tb/`` (TensorBoard scalars), checkpoints
+``ckpt/<net>_<step>.safetensors`` and, at the end, the model (paperwrap.il.model).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from paperwrap.demos.dataset import PHASES, Demo
+from paperwrap.il.model import ILModel
+from paperwrap.il.nets import PhaseNet, SkillNet
+from paperwrap.il.relabel import Relabeled, relabel
+
+__all__ = ["TrainConfig", "phase_loss", "skill_loss", "train"]
+
+
+@dataclass
+class TrainConfig:
+    seed: int = 0
+    n_il: int = 5  # must equal EnvConfig.n_il (the environments' via-point refresh)
+    samples_per_demo: int = 96
+    steps_phase: int = 3000
+    steps_skill: int = 4000
+    batch: int = 512
+    lr: float = 1e-3
+    # "ce" (default): cross-entropy on the phase logits; "mse": the seed's MSE of the softmax
+    # output against the one-hot phase. Cross-entropy is the proper loss for a classifier (no
+    # vanishing gradient on confidently wrong samples) and reached the accuracy goal in fewer
+    # steps; the argmax target is the same.
+    phase_loss: str = "ce"
+    rot_weight: float = 1.0  # skill loss: weight of the quaternion MSE beside position (cm²)
+    checkpoint_every: int = 1000
+    log_every: int = 50
+    extra: dict = field(default_factory=dict)
+
+
+def phase_loss(logits: torch.Tensor, target: torch.Tensor, kind: str = "ce") -> torch.Tensor:
+    if kind == "ce":
+        return nn.functional.cross_entropy(logits, target)
+    if kind == "mse":
+        onehot = nn.functional.one_hot(target, len(PHASES)).float()
+        return nn.functional.mse_loss(torch.softmax(logits, dim=-1), onehot)
+    raise ValueError(f"phase_loss must be 'ce' or 'mse', got {kind!r}")
+
+
+def skill_loss(pred: torch.Tensor, target: torch.Tensor, rot_weight: float = 1.0) -> torch.Tensor:
+    """MSE of the via-point: position in cm, quaternion sign-aligned to the prediction."""
+    pos = ((pred[:, :3] - target[:, :3]) * 100.0).pow(2).sum(-1)
+    sign = torch.where((pred[:, 3:] * target[:, 3:]).sum(-1, keepdim=True) < 0, -1.0, 1.0)
+    rot = (pred[:, 3:] - sign * target[:, 3:]).pow(2).sum(-1)
+    return (pos + rot_weight * rot).mean()
+
+
+def _tensors(data: Relabeled) -> dict[str, torch.Tensor]:
+    return {
+        k: torch.as_tensor(getattr(data, k), dtype=torch.float32)
+        for k in ("p_c", "p_v", "p_g", "v", "l_d")
+    } | {"phase": torch.as_tensor(data.phase, dtype=torch.long)}
+
+
+def train(
+    demos: list[Demo], cfg: TrainConfig, run_dir: str | Path, *, progress: bool = True
+) -> tuple[ILModel, dict]:
+    """Train on ``demos``; returns the model and a summary (losses, accuracy, seconds)."""
+    from torch.utils.tensorboard import SummaryWriter
+    from tqdm import tqdm
+
+    run_dir = Path(run_dir)
+    (run_dir / "ckpt").mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+    torch.manual_seed(cfg.seed)
+    torch.use_deterministic_algorithms(True)
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(cfg.seed)
+    present = sorted({d.phase for d in demos}, key=PHASES.index)
+    if present != list(PHASES):
+        missing = sorted(set(PHASES) - set(present))
+        raise ValueError(
+            f"the demonstrations have no {', '.join(missing)} demos: every phase "
+            "needs some (generate with `paperwrap demos synth`)"
+        )
+    data = relabel(demos, cfg.n_il, cfg.samples_per_demo, rng)
+    writer = SummaryWriter(str(run_dir / "tb"))
+    t0 = time.time()
+    summary: dict = {"samples": len(data), "demos": len(demos)}
+
+    def fit(name: str, net: nn.Module, tensors: dict, steps: int, loss_fn) -> list[float]:
+        opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
+        n = len(tensors["phase"])
+        g = torch.Generator().manual_seed(cfg.seed * 1000 + sum(map(ord, name)))
+        losses = []
+        bar = tqdm(range(steps), desc=f"train {name}", unit="step", disable=not progress)
+        for step in bar:
+            idx = torch.randint(0, n, (min(cfg.batch, n),), generator=g)
+            loss = loss_fn(net, {k: v[idx] for k, v in tensors.items()})
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            losses.append(loss.item())
+            if step % cfg.log_every == 0:
+                writer.add_scalar(f"loss/{name}", losses[-1], step)
+                bar.set_postfix(loss=f"{losses[-1]:.4f}")
+            if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == steps:
+                from safetensors.torch import save_file
+
+                save_file(net.state_dict(), run_dir / "ckpt" / f"{name}_{step + 1}.safetensors")
+        return losses
+
+    phase_net = PhaseNet()
+    all_t = _tensors(data)
+    losses = fit(
+        "phase",
+        phase_net,
+        all_t,
+        cfg.steps_phase,
+        lambda net, b: phase_loss(net(b["p_c"], b["v"]), b["phase"], cfg.phase_loss),
+    )
+    with torch.no_grad():
+        acc = float(
+            (phase_net(all_t["p_c"], all_t["v"]).argmax(-1) == all_t["phase"]).float().mean()
+        )
+    summary["phase"] = {
+        "loss_first": losses[0],
+        "loss_last": float(np.mean(losses[-50:])),
+        "train_accuracy": acc,
+    }
+    skills, mean_step = {}, {}
+    for k, ph in enumerate(PHASES):
+        sub = data.select(data.phase == k)
+        t = _tensors(sub)
+        net = SkillNet()
+        losses = fit(
+            f"skill_{ph}",
+            net,
+            t,
+            cfg.steps_skill,
+            lambda net, b: skill_loss(net(b["p_c"], b["p_g"], b["l_d"]), b["p_v"], cfg.rot_weight),
+        )
+        skills[ph] = net.eval()
+        mean_step[ph] = float(np.linalg.norm(sub.p_v[:, :3] - sub.p_c[:, :3], axis=1).mean())
+        summary[f"skill_{ph}"] = {
+            "loss_first": losses[0],
+            "loss_last": float(np.mean(losses[-50:])),
+            "samples": len(sub),
+        }
+    writer.close()
+    summary["seconds"] = time.time() - t0
+    meta = {
+        "n_il": cfg.n_il,
+        "phases": list(PHASES),
+        "mean_step_m": mean_step,
+        "train_config": asdict(cfg),
+        "summary": summary,
+        "train_boxes": sorted({tuple(round(x, 5) for x in d.box_size) for d in demos}),
+    }
+    model = ILModel(phase_net.eval(), skills, meta)
+    model.save(run_dir / "model")
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    return model, summary
