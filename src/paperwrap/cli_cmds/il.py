@@ -52,8 +52,8 @@ def evaluate(
     model: Path | None = typer.Option(None, help="model folder (default: the committed one)"),
     table3: bool = typer.Option(False, "--table3", help="also run the seed's Table III"),
     quick: bool = typer.Option(False, help="small sets (a smoke test, not the figures)"),
-    boxes: int = typer.Option(8, min=1, help="Table III boxes per varied condition"),
-    runs: int = typer.Option(24, min=1, help="closed-loop skill runs per phase"),
+    boxes: int = typer.Option(4, min=1, help="Table III boxes per varied condition"),
+    runs: int = typer.Option(20, min=1, help="closed-loop skill runs per phase"),
     out: Path = typer.Option(Path("runs/il_eval"), help="folder for the plot and JSON"),
     json_out: bool = typer.Option(False, "--json", help="print one JSON object as the last line"),
 ) -> None:
