@@ -14,8 +14,9 @@ def _demo(n=30, phase="FT"):
     p = np.zeros((n, 7))
     p[:, 0] = np.linspace(0, 0.1, n)
     p[:, 4] = 1.0
-    return Demo(pose=p, phase=phase, subtask="FT-1", source="synthetic", fps=20.0,
-                box_size=DEFAULT_BOX)
+    return Demo(
+        pose=p, phase=phase, subtask="FT-1", source="synthetic", fps=20.0, box_size=DEFAULT_BOX
+    )
 
 
 def test_dataset_round_trip(tmp_path):
@@ -93,16 +94,18 @@ def test_cli_demos_synth(tmp_path):
     from paperwrap.cli import app
 
     out = tmp_path / "s.h5"
-    res = CliRunner().invoke(app, ["demos", "synth", "--boxes", "1", "--check", "none",
-                                   "--out", str(out), "--json"])
+    res = CliRunner().invoke(
+        app, ["demos", "synth", "--boxes", "1", "--check", "none", "--out", str(out), "--json"]
+    )
     assert res.exit_code == 0, res.output
     summary = json.loads(res.output.strip().splitlines()[-1])
     assert summary["demos"] == len(load_dataset(out)) > 0
 
 
 def test_shipped_dataset_loads():
-    from paperwrap.demos.synth import __file__ as synth_file
     from pathlib import Path
+
+    from paperwrap.demos.synth import __file__ as synth_file
 
     path = Path(synth_file).parents[1] / "data" / "demos" / "synth_small.h5"
     demos = load_dataset(path)

@@ -41,9 +41,16 @@ def test_video_without_a_hand(tmp_path):
         w.write(np.full((120, 160, 3), 20 * i, np.uint8))
     w.release()
     cal = tmp_path / "cal.json"
-    cal.write_text(json.dumps({"type": "homography", "plane_z": 0.05,
-                               "image_points": [[0, 0], [160, 0], [160, 120], [0, 120]],
-                               "plane_points": [[0, 0], [0.2, 0], [0.2, 0.15], [0, 0.15]]}))
+    cal.write_text(
+        json.dumps(
+            {
+                "type": "homography",
+                "plane_z": 0.05,
+                "image_points": [[0, 0], [160, 0], [160, 120], [0, 120]],
+                "plane_points": [[0, 0], [0.2, 0], [0.2, 0.15], [0, 0.15]],
+            }
+        )
+    )
     with pytest.raises(VideoError, match="no hand found in 10 of 10 frames"):
         record_video(path, "CT1", cal)
 
@@ -63,8 +70,15 @@ def test_homography_maps_marked_points(tmp_path):
     from paperwrap.demos.video import _to_box
 
     cal = tmp_path / "cal.json"
-    cal.write_text(json.dumps({"type": "homography", "plane_z": 0.05,
-                               "image_points": [[0, 0], [100, 0], [100, 100], [0, 100]],
-                               "plane_points": [[0, 0], [0.2, 0], [0.2, 0.2], [0, 0.2]]}))
+    cal.write_text(
+        json.dumps(
+            {
+                "type": "homography",
+                "plane_z": 0.05,
+                "image_points": [[0, 0], [100, 0], [100, 100], [0, 100]],
+                "plane_points": [[0, 0], [0.2, 0], [0.2, 0.2], [0, 0.2]],
+            }
+        )
+    )
     c = load_calibration(cal)
     assert np.allclose(_to_box(c, np.array([50.0, 50.0]), 0), [0.1, 0.1, 0.05], atol=1e-6)

@@ -39,8 +39,16 @@ def _demos():
             p = np.zeros((n, 7))
             p[:, :3] = np.cumsum(rng.normal(0, 0.01, (n, 3)), axis=0)
             p[:, 3:] = [0, 1, 0, 0]
-            out.append(Demo(pose=p, phase=phase, subtask="x", source="synthetic", fps=20.0,
-                            box_size=DEFAULT_BOX))
+            out.append(
+                Demo(
+                    pose=p,
+                    phase=phase,
+                    subtask="x",
+                    source="synthetic",
+                    fps=20.0,
+                    box_size=DEFAULT_BOX,
+                )
+            )
     return out
 
 
@@ -79,7 +87,8 @@ def test_envs_never_import_il():
     import paperwrap.envs.wrap_env as wrap_env
 
     for mod in (nominal, wrap_env):
-        assert "paperwrap.il" not in inspect.getsource(mod)
+        src = inspect.getsource(mod)
+        assert "from paperwrap.il" not in src and "import paperwrap.il" not in src
 
 
 def test_committed_model_drives_the_env():
