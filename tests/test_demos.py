@@ -41,12 +41,12 @@ def test_loader_says_what_is_wrong(tmp_path):
     path = save_dataset(tmp_path / "e.h5", [_demo()])
     with h5py.File(path, "a") as f:
         del f["demos/000000"].attrs["fps"]
-    with pytest.raises(DatasetError, match="missing field.*fps"):
+    with pytest.raises(DatasetError, match=r"missing field.*fps"):
         load_dataset(path)
     path = save_dataset(tmp_path / "f.h5", [_demo()])
     with h5py.File(path, "a") as f:
         f["demos/000000/pose"][3, 1] = np.nan
-    with pytest.raises(DatasetError, match="NaN.*sample 3"):
+    with pytest.raises(DatasetError, match=r"NaN.*sample 3"):
         load_dataset(path)
     with pytest.raises(DatasetError, match="no such dataset"):
         load_dataset(tmp_path / "none.h5")

@@ -58,7 +58,7 @@ def test_video_without_a_hand(tmp_path):
 def test_missing_model_and_calibration_say_what_to_do(tmp_path):
     with pytest.raises(VideoError, match="make setup"):
         open_landmarker(tmp_path / "none.task")
-    with pytest.raises(VideoError, match="calibration file .* not found"):
+    with pytest.raises(VideoError, match=r"calibration file .* not found"):
         load_calibration(tmp_path / "none.json")
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"type": "rgbd", "fx": 600}))
