@@ -175,10 +175,16 @@ def test_step_after_end_is_refused():
 
 
 def test_envs_import_no_learning_code():
+    import subprocess
     import sys
 
-    assert paperwrap.envs is not None
-    assert not any(m.startswith(("paperwrap.il", "paperwrap.rl")) for m in sys.modules)
+    # A fresh interpreter: in this one, other tests may have imported the learning code.
+    code = (
+        "import sys, paperwrap.envs; "
+        "print(sorted(m for m in sys.modules if m.startswith(('paperwrap.il', 'paperwrap.rl'))))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
 
 
 @pytest.mark.parametrize("kind", ["fold", "press"])
