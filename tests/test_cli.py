@@ -54,10 +54,10 @@ def test_demo_writes_video_png_and_metrics(tmp_path):
     assert metrics["CT2-3"]["crease_formed"] is True
 
 
-def test_demo_refuses_an_unsimulated_subtask(tmp_path):
-    result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--subtasks", "CT1-5"])
+def test_demo_refuses_an_unknown_subtask(tmp_path):
+    result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--subtasks", "CT1-9"])
     assert result.exit_code == 2
-    assert "not simulated" in result.output
+    assert "unknown subtask 'CT1-9'" in result.output
 
 
 def test_plan_prints_16_subtasks_and_saves_a_plot(tmp_path):

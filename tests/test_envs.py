@@ -236,22 +236,64 @@ def test_task_frame_fallbacks(fold_env):
         press.close()
 
 
-def test_every_simulated_subtask_has_its_scene_and_the_rest_are_clear_errors():
+def test_every_subtask_of_the_plan_has_its_scene():
     from paperwrap.config import CellConfig
-    from paperwrap.envs import SUBTASKS_BY_PHASE, UNSIMULATED
+    from paperwrap.envs import SUBTASK_SCENES, SUBTASKS_BY_PHASE
     from paperwrap.task import make_plan
 
-    plan_ids = set(make_plan(CellConfig()).ids)
+    plan = make_plan(CellConfig())
     listed = {s for ids in SUBTASKS_BY_PHASE.values() for s in ids}
-    assert listed | set(UNSIMULATED) == plan_ids and not listed & set(UNSIMULATED)
+    assert listed == set(plan.ids) == set(SUBTASK_SCENES)
     for phase, ids in SUBTASKS_BY_PHASE.items():
         assert ids and all(s.startswith(phase + "-") for s in ids)
-    with pytest.raises(ValueError, match=r"CT1-1' is not simulated: .*vertical face"):
-        PaperWrapEnv(subtask="CT1-1")
+        assert all(plan.by_id(s).phase.name == phase for s in ids)
     with pytest.raises(ValueError, match="unknown subtask 'FT-9'"):
         PaperWrapEnv(subtask="FT-9")
     with pytest.raises(ValueError, match="fold subtask, not press"):
         gym.make(ENV_IDS["press"], subtask="FT-3")
+
+
+@pytest.mark.parametrize(("subtask", "normal"), [("CT1-1", [0, -1, 0]), ("CT1-6", [0, -1, 0])])
+def test_vertical_face_presses(subtask, normal):
+    """CT1-1/3 press the side face along the bottom edge, CT1-5..8 the end face along a vertical
+    edge: the force axis is the face's inward normal and the tool comes in tilted as in the plan."""
+    env = gym.make(ENV_IDS["press"], subtask=subtask).unwrapped
+    try:
+        _, info = env.reset(seed=0)
+        cell = env.cell
+        box = env.cell_cfg.scene_box
+        n = cell.cm.patch.face_normal
+        np.testing.assert_allclose(n, box.rotation @ np.array(normal, float), atol=1e-12)
+        np.testing.assert_allclose(env._fallback_direction(np.zeros(3)), -n)
+        tool_z = env.path.orientation[:, 2]
+        assert tool_z @ -n == pytest.approx(np.cos(np.pi / 4), abs=1e-9)  # 45° into the face
+        patch = cell.cm.patch
+        assert patch.held.any() and patch.pinned.any()  # held end, pinned start
+        # The held end and the pinned start lie on either side of the crease line (the edge).
+        edge_row = patch.mesh.v[patch.fold_row]
+        v = patch.mesh.uv[:, 1]
+        assert np.all(v[patch.held] > edge_row) and np.all(v[patch.pinned] <= edge_row + 1e-9)
+        a = np.zeros(13, dtype=np.float32)
+        a[6:12], a[12] = -1.0, -0.5
+        for _ in range(5):
+            obs, *_, info = env.step(a)
+        assert np.all(np.isfinite(obs)) and not info["tear"]
+        assert info["subtask"] == subtask
+    finally:
+        env.close()
+
+
+def test_a_press_lifts_off_with_the_fingers_shut():
+    env = PaperWrapEnv(subtask="CT1-2", config={"max_steps": 10})
+    try:
+        env.reset(seed=0)
+        done = False
+        while not done:
+            *_, terminated, truncated, _info = env.step(np.zeros(13, dtype=np.float32))
+            done = terminated or truncated
+        assert env.cell.data.qpos[env.cell.cm.finger_qpos].max() < 1e-3
+    finally:
+        env.close()
 
 
 def test_end_fold_works_on_the_box_turned_a_quarter_turn():

@@ -50,7 +50,7 @@ def test_premise_band_needs_all_three_parts():
     good = [
         _row(0.0, not_reached=1.0),
         _row(6.25, success=0.8, tear=0.2),
-        _row(12.5, tear=0.6, not_reached=0.4),
+        _row(12.5, tear=0.4, not_reached=0.4, force_stop=0.4),
     ]
     (b,) = premise_bands(good)
     assert b.band and b.best_f_r == 6.25 and b.best_success == 0.8
@@ -60,8 +60,10 @@ def test_premise_band_needs_all_three_parts():
     # No middle force that mostly succeeds.
     (b,) = premise_bands([good[0], _row(6.25, success=0.4, tear=0.6), good[2]])
     assert not b.middle_succeeds and not b.band
-    # The largest force still mostly succeeding.
+    # The largest force still mostly succeeding, or failing only to reach the goal in time.
     (b,) = premise_bands([*good[:2], _row(12.5, success=0.6, tear=0.4)])
+    assert not b.high_damages
+    (b,) = premise_bands([*good[:2], _row(12.5, tear=0.2, not_reached=0.8, force_stop=0.2)])
     assert not b.high_damages
 
 

@@ -73,7 +73,8 @@ def demo(
     elif subtasks == "all":
         ids = [s for s in make_plan(cfg).ids if s not in UNSIMULATED]
         skipped = [s for s in make_plan(cfg).ids if s in UNSIMULATED]
-        console.print(f"not simulated yet (no vertical-face press scene): {', '.join(skipped)}")
+        if skipped:
+            console.print(f"not simulated yet: {', '.join(skipped)}")
     else:
         ids = [s.strip() for s in subtasks.split(",") if s.strip()]
     for sid in ids:

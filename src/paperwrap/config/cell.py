@@ -208,6 +208,10 @@ class CellConfig(_Strict):
     # (FT-1/2, CT1-2/4) or an end (FT-3/4, the ears CT2-1..4). The scenes always work on the
     # presented side; see `scene_box`.
     presented: Literal["long_side", "end"] = "long_side"
+    # Which edge the press scene creases (sim/scene.py `press_frame`): the top edge onto the top
+    # face (CT1-2/4), the bottom edge onto the presented side face (CT1-1/3), or a vertical edge
+    # of the presented end onto that end face (the side triangles, CT1-5..8).
+    press_edge: Literal["top", "bottom", "vertical"] = "top"
 
     @field_validator("material")
     @classmethod

@@ -7,15 +7,20 @@ is simulated by the scene of its kind on the presented side (`CellConfig.present
   turn; the first flap, which FT-2's flap overlaps on the top face, is not simulated.
 - FT-3, FT-4: the fold scene on an end (the box turned a quarter turn), with the end flap,
   (sheet x − L)/2 long; the side triangles folded before it are not simulated.
+- CT1-1, CT1-3: the press scene along the bottom long edge onto the side face (the sheet
+  clamped under the box rises off the table and leans on the side face; its upper end is held
+  by the flap folded over the top), the tool into the face and 45° down as in the plan.
 - CT1-2, CT1-4: the press scene, along the top long edge onto the top face, chained from the
   fold (it presses the flap the scripted fold left).
+- CT1-5 … CT1-8: the press scene along a vertical edge of the presented end onto the end face:
+  the side triangle, the long flap's end leaning off the side face round the corner, its free
+  end held. The four are mirror images of each other; the cell simulates the left edge for all.
 - CT2-1 … CT2-4: the pinch scene, a standing mountain fold on the top face of the presented long
   side: the ears are straight mountain folds in the cell, not triangular ones. (On the end the
   pinch tore in 3 of 3 runs at middle gains; the long-side fin is the one the cell is tested on.)
 
-Not simulated: CT1-1 and CT1-3 (press onto a side face along the bottom edge) and CT1-5 … CT1-8
-(press the side triangles onto the end faces along the vertical edges) need a press scene on a
-vertical face, which the cell does not have yet. Asking for them is an error that says so.
+Only the top-edge press chains from the fold (they share one mesh); the bottom- and
+vertical-edge presses start from their own layout of the sheet, without the fold's plastic state.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ __all__ = [
 class SubtaskScene:
     kind: str  # "fold", "press" or "pinch"
     presented: str  # "long_side" or "end" (CellConfig.presented)
+    press_edge: str = "top"  # CellConfig.press_edge
 
 
 SUBTASK_SCENES: dict[str, SubtaskScene] = {
@@ -43,20 +49,18 @@ SUBTASK_SCENES: dict[str, SubtaskScene] = {
     "FT-2": SubtaskScene("fold", "long_side"),
     "FT-3": SubtaskScene("fold", "end"),
     "FT-4": SubtaskScene("fold", "end"),
+    "CT1-1": SubtaskScene("press", "long_side", "bottom"),
     "CT1-2": SubtaskScene("press", "long_side"),
+    "CT1-3": SubtaskScene("press", "long_side", "bottom"),
     "CT1-4": SubtaskScene("press", "long_side"),
+    **{f"CT1-{k}": SubtaskScene("press", "end", "vertical") for k in range(5, 9)},
     "CT2-1": SubtaskScene("pinch", "long_side"),
     "CT2-2": SubtaskScene("pinch", "long_side"),
     "CT2-3": SubtaskScene("pinch", "long_side"),
     "CT2-4": SubtaskScene("pinch", "long_side"),
 }
 
-_VERTICAL = "it presses onto a vertical face, and the cell has no vertical-face press scene yet"
-UNSIMULATED: dict[str, str] = {
-    "CT1-1": _VERTICAL,
-    "CT1-3": _VERTICAL,
-    **{f"CT1-{k}": _VERTICAL for k in range(5, 9)},
-}
+UNSIMULATED: dict[str, str] = {}  # every subtask of the plan has a scene
 
 SUBTASKS_BY_PHASE: dict[str, list[str]] = {
     phase: [s for s in SUBTASK_SCENES if s.startswith(phase + "-")]

@@ -112,7 +112,9 @@ class PaperWrapEnv(gym.Env):
         if cell is None or (isinstance(cell, dict) and "material" not in cell):
             cell_cfg = cell_cfg.model_copy(update={"material": material})
         # The turntable presents the subtask's side (envs/subtasks.py).
-        cell_cfg = cell_cfg.model_copy(update={"presented": scene.presented})
+        cell_cfg = cell_cfg.model_copy(
+            update={"presented": scene.presented, "press_edge": scene.press_edge}
+        )
         self.cfg = config if isinstance(config, EnvConfig) else EnvConfig(**(config or {}))
         if self.cfg.randomization.ft_noise:
             ft = cell_cfg.ft_sensor.model_copy(update={"noise": True})
@@ -354,10 +356,11 @@ class PaperWrapEnv(gym.Env):
         """Task-frame force direction when planes P and Q are undefined.
 
         FT: the pull along the flap, away from the top edge it folds over (tension); CT1: into
-        the top face (−z, our CT1 presses the top face next to the edge).
+        the pressed face (−z for CT1-2/4 on the top face, +y into the presented side or end
+        face for CT1-1/3 and CT1-5..8).
         """
         if self.phase is Phase.CT1:
-            return np.array([0.0, 0.0, -1.0])
+            return -self.cell.cm.patch.face_normal  # into the pressed face
         box = self.cell_cfg.scene_box
         edge = box.to_world(np.array([0.0, -box.size[1] / 2, box.size[2]]))
         along = box.rotation[:, 0]  # the top edge's direction
@@ -446,13 +449,20 @@ class PaperWrapEnv(gym.Env):
             T = cell.tcp_pose()
             q = cell.arm_q()
             opening = float(cell.data.qpos[cell.cm.finger_qpos[0]])
-            open_steps = round(0.5 / self.dt)
+            # A press lifts off with the fingers shut: opening them on the sheet would drag it
+            # apart under the pads (measured: tear ratio 12 on the bottom-edge press).
+            open_steps = 0 if self.kind == "press" else round(0.5 / self.dt)
             for k in range(1, open_steps + 1):  # open gently: a snapping fin spikes the tension
                 cell.command_gripper(opening + (FINGER_STROKE - opening) * min_jerk(k / open_steps))
                 cell.step(1)
             for k in range(1, round(_SETTLE_S / self.dt) + 1):
                 up = _LIFT_M * min_jerk(k * self.dt / 0.3)
-                lift = tool_down_pose(T[:3, 3] + np.array([0.0, 0.0, up]))
+                if self.kind == "press":  # back off along the tool axis, out of the face
+                    lift = T.copy()
+                    lift[:3, :3] = self.path.orientation
+                    lift[:3, 3] -= up * self.path.orientation[:, 2]
+                else:
+                    lift = tool_down_pose(T[:3, 3] + np.array([0.0, 0.0, up]))
                 q_new = cell.ik(lift, q)
                 if q_new is not None:
                     q = q_new

@@ -47,9 +47,10 @@ class SweepRow:
     wrinkle: float
     no_crease: float
     not_reached: float
+    force_stop: float = 0.0  # of the runs: ended on the force limit (counted as not reached)
 
 
-def _episode(args: tuple) -> str:
+def _episode(args: tuple) -> tuple[str, bool]:
     subtask, paper, level, offset, seed, kp_axis, kf = args
     from paperwrap.envs import PaperWrapEnv
 
@@ -63,7 +64,7 @@ def _episode(args: tuple) -> str:
         while True:
             *_, terminated, truncated, info = env.step(a)
             if terminated or truncated:
-                return info["outcome"]
+                return info["outcome"], bool(info["force_stop"])
     finally:
         env.close()
 
@@ -110,8 +111,10 @@ def run_sweep(
             tqdm(pool.map(_episode, jobs), total=len(jobs), desc="sweep", disable=not progress)
         )
     rows: dict[tuple, list[str]] = {}
-    for key, outcome in zip(keys, outcomes, strict=True):
+    stops: dict[tuple, int] = {}
+    for key, (outcome, force_stop) in zip(keys, outcomes, strict=True):
         rows.setdefault(key, []).append(outcome)
+        stops[key] = stops.get(key, 0) + int(force_stop)
     out = []
     for (subtask, paper, level, off, kf), outs in rows.items():
         n = len(outs)
@@ -133,6 +136,7 @@ def run_sweep(
                 wrinkle=outs.count("wrinkle") / n,
                 no_crease=outs.count("no_crease") / n,
                 not_reached=outs.count("not_reached") / n,
+                force_stop=stops[(subtask, paper, level, off, kf)] / n,
             )
         )
     return out
@@ -184,7 +188,7 @@ class PremiseBand:
     paper: str
     kf: float
     low_fails: bool  # smallest f_r: mostly (> ½) neither success nor tear (slack, no crease)
-    high_damages: bool  # largest f_r: mostly tear, wrinkle or force stop (not reached)
+    high_damages: bool  # largest f_r: mostly tear, wrinkle or a stop on the force limit
     middle_succeeds: bool  # some f_r strictly between: mostly success
     best_f_r: float  # the f_r with the most successes
     best_success: float
@@ -218,9 +222,8 @@ def premise_bands(rows: list[SweepRow]) -> list[PremiseBand]:
                 kf=kf,
                 low_fails=low.success + low.tear < 0.5,
                 # At the largest force the tool tears, wrinkles, or stops on the force limit
-                # before the end (counted as not reached).
-                high_damages=high.tear + high.wrinkle + high.not_reached > 0.5
-                and high.success < 0.5,
+                # before the end (the outcome then says not reached; the row counts the stops).
+                high_damages=high.tear + high.wrinkle + high.force_stop > 0.5,
                 middle_succeeds=any(r.success > 0.5 for r in middle),
                 best_f_r=best.f_r,
                 best_success=best.success,

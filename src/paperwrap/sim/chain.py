@@ -59,7 +59,9 @@ def chained_sheet(
 ) -> SheetState | None:
     """The sheet ``kind`` starts from, or None when the scene has no predecessor."""
     pred = PREDECESSOR.get(kind)
-    if pred is None:
+    if pred is None or (kind == "press" and cfg.press_edge != "top"):
+        # Only the top-edge press shares the fold's mesh; the bottom-edge and vertical-edge
+        # presses start from their scene's layout of the sheet the fold left.
         return None
     params = params or ScriptedParams()
     path = cache_dir() / f"{pred}-to-{kind}-{_key(cfg, pred, params, seed)}.npz"

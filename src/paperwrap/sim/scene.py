@@ -32,7 +32,9 @@ __all__ = [
     "PRESS_BULGE",
     "PRESS_TOUCHDOWN",
     "PatchGeometry",
+    "PressFrame",
     "patch_geometry",
+    "press_frame",
 ]
 
 PINCH_FIN_HEIGHT = 0.035  # m, height of the standing fold above the top face
@@ -73,6 +75,117 @@ def _along_polyline(pts: np.ndarray, s: np.ndarray) -> np.ndarray:
     return out
 
 
+@dataclass(frozen=True)
+class PressFrame:
+    """Where a press works, in the (scene) box frame.
+
+    Canonical press coordinates c: x along the edge, y on the pressed face B away from the edge,
+    z out of face B; the edge is the x axis, face A (where the sheet comes from) the plane
+    y = 0 with the box at y > 0, face B the plane z = 0 with the box at z < 0.
+    """
+
+    edge: str  # "top", "bottom" or "vertical" (CellConfig.press_edge)
+    origin: np.ndarray  # box-frame point of c = 0: the middle of the edge
+    R: np.ndarray  # 3×3, canonical axes as box-frame columns
+    edge_length: float  # the box edge's length
+    span: float  # the patch's length along the edge
+    face_a: float  # sheet on face A, from the edge to the pinned row
+    face_b: float  # sheet beyond the edge (round it and on face B) to the free end
+    on_table: bool  # face A is the box's bottom: the sheet there lies clamped on the table
+    hold_end: bool  # the free end is held by the sheet beyond the patch (a vertical face B)
+    touchdown: float = PRESS_TOUCHDOWN  # where the unpressed sheet comes onto face B (c_y)
+
+    def to_box(self, c: np.ndarray) -> np.ndarray:
+        return self.origin + np.asarray(c) @ self.R.T
+
+    def to_canonical(self, p_box: np.ndarray) -> np.ndarray:
+        return (np.asarray(p_box) - self.origin) @ self.R
+
+    @property
+    def normal(self) -> np.ndarray:
+        """Outward normal of the pressed face B (box frame)."""
+        return self.R[:, 2]
+
+
+# How far the sheet under the box (bottom edge) and on the side face (vertical edge) reaches
+# from the edge to its pinned row [m]: beyond the fold band and its reading strip.
+PRESS_FACE_A_UNDER = 0.02
+PRESS_FACE_A_SIDE = 0.03
+# The side triangle reaches this far onto the end face [m] (at most to 1 cm short of its middle).
+PRESS_TRIANGLE = 0.09
+# Bottom edge: the unpressed sheet rises off the table on an arc of this radius [m] and leans
+# back onto the side face this high up it (at most 60 % of the box height).
+PRESS_TABLE_ARC = 0.01
+PRESS_TABLE_TOUCHDOWN = 0.03
+# The sheet's held upper end on the side face stops this far below the top edge [m].
+PRESS_END_BELOW_TOP = 0.005
+
+
+def _table_touchdown(H: float) -> float:
+    return min(PRESS_TABLE_TOUCHDOWN, 0.6 * H)
+
+
+def _table_layout_length(H: float, r: float) -> float:
+    """Arc length from the bottom edge to the held upper end in the table layout."""
+    rho, t = PRESS_TABLE_ARC, _table_touchdown(H)
+    lean = math.hypot(t - (r + rho), 2 * rho - r)
+    return rho + math.pi * rho / 2 + lean + (H - PRESS_END_BELOW_TOP - t)
+
+
+def press_frame(cfg: CellConfig) -> PressFrame:
+    """The press scene's edge and faces on the presented side (``cfg.press_edge``)."""
+    L, W, H = cfg.scene_box.size
+    x, y, z = np.eye(3)
+    if cfg.press_edge == "top":
+        return PressFrame(
+            "top", np.array([0.0, -W / 2, H]), np.eye(3), L, L - 2 * EDGE_INSET, H,
+            cfg.flap_length - H, on_table=False, hold_end=False,
+        )  # fmt: skip
+    if cfg.press_edge == "bottom":
+        return PressFrame(
+            "bottom", np.array([0.0, -W / 2, 0.0]), np.column_stack([x, z, -y]), L,
+            L - 2 * EDGE_INSET, PRESS_FACE_A_UNDER,
+            _table_layout_length(H, cfg.physics.paper_radius), on_table=True, hold_end=True,
+            touchdown=_table_touchdown(H),
+        )  # fmt: skip
+    # The vertical edge at the presented face's −x end: c_x runs down the edge, c_y along the
+    # end face towards its middle, c_z out of it (−y).
+    return PressFrame(
+        "vertical", np.array([-L / 2, -W / 2, H / 2]), np.column_stack([-z, x, -y]), H,
+        H - 2 * EDGE_INSET, PRESS_FACE_A_SIDE, min(PRESS_TRIANGLE, L / 2 - 0.01),
+        on_table=False, hold_end=True,
+    )  # fmt: skip
+
+
+def _press_layout(frame: PressFrame, v: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """Canonical (y, z) of the unpressed sheet at arc lengths ``v``, and of its flat rest shape."""
+    fa = frame.face_a
+    if frame.on_table:
+        # Clamped under the box, out along the table, up on an arc of radius PRESS_TABLE_ARC,
+        # leaning back onto face B at PRESS_TABLE_TOUCHDOWN, then up face B to the held end.
+        rho = PRESS_TABLE_ARC
+        pts = [np.array([r, -fa]), np.array([r, rho])]
+        pts += [
+            np.array([r + rho - rho * math.cos(t), rho + rho * math.sin(t)])
+            for t in np.linspace(0.0, math.pi / 2, 12)[1:]
+        ]
+        pts += [np.array([frame.touchdown, r]), np.array([2 * (fa + frame.face_b), r])]
+        flat = np.column_stack([np.full(len(v), r), v - fa])  # the sheet as it lay on the table
+    else:
+        # Leaning off face A, over the edge on an arc of radius PRESS_BULGE about it (not
+        # touching the corner), down onto face B PRESS_TOUCHDOWN beyond the edge, then flat.
+        rho = PRESS_BULGE
+        pts = [np.array([-r, -fa])]
+        pts += [
+            np.array([-rho * math.cos(p), rho * math.sin(p)])
+            for p in np.linspace(0.0, math.pi / 2, 24)
+        ]
+        pts.append(np.array([frame.touchdown, r]))
+        pts.append(np.array([2 * (fa + frame.face_b), r]))
+        flat = np.column_stack([np.full(len(v), -r), v - fa])  # standing flat in face A's plane
+    return _along_polyline(np.array(pts), v), flat
+
+
 def patch_geometry(cfg: CellConfig, kind: str) -> PatchGeometry:
     """Mesh and initial placement of the patch for ``kind`` in ``{"fold", "press", "pinch"}``."""
     L, W, H = cfg.scene_box.size
@@ -108,27 +221,36 @@ def patch_geometry(cfg: CellConfig, kind: str) -> PatchGeometry:
             flat = local.copy()
             held = np.zeros(len(v), dtype=bool)
         else:
-            # The flap as a fold leaves it before pressing: leaning off the side face, over the
-            # top edge on an arc of radius PRESS_BULGE about it (not touching the corner), down
-            # onto the top face PRESS_TOUCHDOWN beyond the edge, then flat to the free edge,
-            # which the fold holds there. Laid out by arc length, so it starts unstrained.
-            rho = PRESS_BULGE
-            pts = [np.array([-W / 2 - r, 0.0])]
-            pts += [
-                np.array([-W / 2 - rho * math.cos(p), H + rho * math.sin(p)])
-                for p in np.linspace(0.0, math.pi / 2, 24)
-            ]
-            pts.append(np.array([-W / 2 + PRESS_TOUCHDOWN, H + r]))
-            pts.append(np.array([-W / 2 + 2 * flap, H + r]))
-            local[:, 1:] = _along_polyline(np.array(pts), v)
-            flat = local.copy()
-            flat[:, 1] = -W / 2 - r  # rest shape: the sheet standing flat up the side face
-            flat[:, 2] = v
-            pinned = np.isclose(v, 0.0)
-            held = np.zeros(len(v), dtype=bool)  # the flap rests on the top face, free to slide
+            # The sheet as the fold before it leaves it, not yet pressed (`_press_layout`), laid
+            # out by arc length so that it starts unstrained, placed on the press's edge.
+            frame = press_frame(cfg)
+            if frame.edge != "top":
+                mesh = fold_refined_mesh(
+                    frame.span,
+                    frame.face_a + frame.face_b,
+                    (0.0, frame.face_a),
+                    min(sh.spacing_along_fold, frame.span / 4),  # a short vertical edge
+                    sh.spacing_fine,
+                    sh.spacing_coarse,
+                    sh.fold_band,
+                )
+                span = frame.span
+                v = mesh.uv[:, 1]
+            canon = np.zeros((len(mesh.uv), 3))
+            canon[:, 0] = mesh.uv[:, 0] - span / 2
+            yz, flat_yz = _press_layout(frame, v, r)
+            canon[:, 1:] = yz
+            local = frame.to_box(canon)
+            canon[:, 1:] = flat_yz
+            flat = frame.to_box(canon)
+            # Pinned: the row at face A's far end, or everything clamped under the box.
+            pinned = v <= frame.face_a + 1e-9 if frame.on_table else np.isclose(v, 0.0)
+            # The sheet on a vertical face B is held at its end by the sheet beyond the patch;
+            # the top flap rests on the top face, free to slide.
+            held = np.isclose(v, v.max()) if frame.hold_end else np.zeros(len(v), dtype=bool)
             face_rows = (mesh.fold_rows[1] + 1, mesh.nv)
-            face_normal_local = np.array([0.0, 0.0, 1.0])
-            face_point_local = np.array([0.0, 0.0, H + r])
+            face_normal_local = frame.normal
+            face_point_local = frame.to_box(np.array([0.0, 0.0, r]))
         free_row = mesh.nv - 1
         iu_mid = int(np.argmin(np.abs(mesh.u - span / 2)))
         grasp = (mesh.index(iu_mid, free_row),) if kind == "fold" else ()

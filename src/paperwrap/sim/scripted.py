@@ -15,10 +15,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from paperwrap.sim.builder import FINGER_STROKE, GRASP_HANG
-from paperwrap.sim.scene import PINCH_FIN_HEIGHT, PRESS_BULGE
+from paperwrap.sim.builder import FINGER_STROKE, GRASP_HANG, TOOL_DOWN
+from paperwrap.sim.scene import PINCH_FIN_HEIGHT, PRESS_BULGE, press_frame
+from paperwrap.task.plan import tool_tilted, touch_offset
 
-__all__ = ["ScriptedParams", "ScriptedResult", "min_jerk", "run_scripted", "start_pose"]
+__all__ = [
+    "ScriptedParams",
+    "ScriptedResult",
+    "min_jerk",
+    "press_tool",
+    "run_scripted",
+    "start_pose",
+]
 
 
 PRESS_APPROACH_SPEED = 0.005  # m/s: contact is approached slowly (a fast one spikes the force)
@@ -56,17 +64,46 @@ class ScriptedResult:
     slipped: bool = False
 
 
+def press_tool(cell) -> np.ndarray:
+    """World TCP orientation of a press: straight down onto the top face; into a vertical face
+    and down by the plan's 45° (task.plan.VERTICAL_FACE_TILT), as the plan's CT1 poses."""
+    frame = press_frame(cell.cfg)
+    if frame.edge == "top":
+        return TOOL_DOWN.copy()
+    return tool_tilted(cell.cfg.scene_box.rotation @ frame.normal)
+
+
+def _press_geometry(cell) -> tuple:
+    """Frame, stroke ends along the edge and TCP heights off face B (canonical coordinates)."""
+    frame = press_frame(cell.cfg)
+    r = cell.cfg.physics.paper_radius
+    # The TCP stands this far off the face when the leading fingertip touches it.
+    standoff = touch_offset(press_tool(cell), cell.cfg.scene_box.rotation @ frame.normal)
+    margin = min(0.025, 0.15 * frame.edge_length)  # the plan's EDGE_END_MARGIN rule
+    x0 = -frame.edge_length / 2 + margin
+    z_face = standoff + 2 * r
+    # Start above the unpressed sheet's bulge (PRESS_BULGE off the face at most).
+    z_start = standoff + PRESS_BULGE + 0.005
+    return frame, x0, -x0, z_face, z_start
+
+
 def start_pose(cell) -> np.ndarray:
     from paperwrap.sim.cell import tool_down_pose
 
-    L, W, H = cell.cfg.scene_box.size
+    _L, W, H = cell.cfg.scene_box.size
     r = cell.cfg.physics.paper_radius
     flap = cell.cfg.flap_length
     if cell.kind == "fold":
         p = np.array([0.0, -W / 2 - flap, r + GRASP_HANG])
     elif cell.kind == "press":
-        # Above the unpressed fold's bulge, in from the top edge so the pads clear the corner.
-        p = np.array([-L / 2 + 0.025, -W / 2 + PRESS_EDGE_OFFSET, H + PRESS_BULGE + 0.005])
+        # Above the unpressed sheet's bulge, in from the edge so the pads clear the corner.
+        frame, x0, _x1, _z_face, z_start = _press_geometry(cell)
+        T = np.eye(4)
+        T[:3, :3] = press_tool(cell)
+        T[:3, 3] = cell.cfg.scene_box.to_world(
+            frame.to_box(np.array([x0, PRESS_EDGE_OFFSET, z_start]))
+        )
+        return T
     else:
         p = np.array([-0.075 + 0.012, -W / 2 + 0.06, H + PINCH_FIN_HEIGHT + 0.03])
     return tool_down_pose(cell.cfg.scene_box.to_world(p))
@@ -127,14 +164,13 @@ def run_scripted(
 
     ``sheet``: a `SheetState` to start from (a predecessor's end, see paperwrap.sim.chain).
     """
-    from paperwrap.sim.cell import tool_down_pose
 
     prm = params or ScriptedParams()
     cell.reset(seed=seed, sheet=sheet)
     res = ScriptedResult()
     dt = cell.cfg.physics.timestep
     sub = cell.cfg.physics.substeps
-    L, W, H = cell.cfg.scene_box.size
+    _L, W, H = cell.cfg.scene_box.size
     q = cell.arm_q()
     T0 = cell.start_tcp()
     p_start_local = cell.cfg.scene_box.to_local(T0[:3, 3])
@@ -144,14 +180,17 @@ def run_scripted(
         def target(t: float, state: dict) -> tuple[np.ndarray, float]:
             return _arc_interp(pts, t), 0.0
     elif cell.kind == "press":
-        x0, x1 = -L / 2 + 0.025, L / 2 - 0.025
+        frame, x0, x1, _z_face, _z_start = _press_geometry(cell)
+        c_start = frame.to_canonical(p_start_local)
+        n_world = cell.cfg.scene_box.rotation @ frame.normal
+        top_press = frame.edge == "top"
         t_down, t_slide = 5.0, 4.0
         duration = t_down + t_slide + 1.0
 
         def target(t: float, state: dict) -> tuple[np.ndarray, float]:
-            p = p_start_local.copy()
-            z = state.setdefault("z", p_start_local[2])
-            f_meas = state.get("fz", 0.0)  # pushing down reads +z in the sensor (tool z down)
+            c = c_start.copy()
+            z = state.setdefault("z", c_start[2])
+            f_meas = state.get("f_n", 0.0)  # the press force into face B
             if t < t_down + t_slide:
                 # Force-guarded descent, then admittance: the speed follows the force error,
                 # fast in free air and slow near the target so that one 10 ms step against
@@ -162,13 +201,13 @@ def run_scripted(
                 err = prm.press_force - f_meas
                 z -= dt * v_max * math.tanh(err / max(prm.press_force, 0.5))
                 state["z"] = z
-                p[2] = z
+                c[2] = z
                 if t > t_down:
-                    p[0] = x0 + (x1 - x0) * min_jerk((t - t_down) / t_slide)
-                return p, 0.0
-            p[0] = x1
-            p[2] = state["z"] + 0.03 * min_jerk(t - t_down - t_slide)
-            return p, 0.0
+                    c[0] = x0 + (x1 - x0) * min_jerk((t - t_down) / t_slide)
+                return frame.to_box(c), 0.0
+            c[0] = x1
+            c[2] = state["z"] + 0.03 * min_jerk(t - t_down - t_slide)
+            return frame.to_box(c), 0.0
 
     else:
         y0 = -W / 2 + 0.06
@@ -194,6 +233,7 @@ def run_scripted(
             p[2] = z_pinch + 0.04 * min_jerk(t - 5.4)
             return p, FINGER_STROKE
 
+    orientation = press_tool(cell) if cell.kind == "press" else TOOL_DOWN
     duration /= prm.speed
     n_policy = math.ceil(duration / cell.cfg.physics.policy_dt)
     state: dict = {}
@@ -201,7 +241,9 @@ def run_scripted(
         for _ in range(sub):
             t = cell.steps * dt * prm.speed
             p_local, grip = target(t, state)
-            T = tool_down_pose(cell.cfg.scene_box.to_world(p_local))
+            T = np.eye(4)
+            T[:3, :3] = orientation
+            T[:3, 3] = cell.cfg.scene_box.to_world(p_local)
             q_new = cell.ik(T, q)
             if q_new is None:
                 res.ik_failures += 1
@@ -210,7 +252,11 @@ def run_scripted(
                 cell.command_joints(q)
             cell.command_gripper(grip)
             cell.step(1)
-            state["fz"] = cell.wrench()[2]
+            if cell.kind == "press":
+                # The press force: along the tool axis where the tool is the face's normal (the
+                # top face), else the world reading projected on the face normal.
+                f_n = cell.wrench()[2] if top_press else float(-n_world @ cell.wrench_world())
+                state["f_n"] = f_n
         _record(cell, res, k, record_every, on_policy_step)
     if prm.release:
         if cell.kind == "fold":
@@ -280,11 +326,8 @@ def nominal_path(cell, params: ScriptedParams | None = None, n: int = 60) -> Nom
     the edge and slide along it; pinch: slide along the ridge with the fingers shut (the
     approach and the closing of the fingers belong to the reset).
     """
-    from paperwrap.sim.builder import TOOL_DOWN
-
     prm = params or ScriptedParams()
-    L, W, H = cell.cfg.scene_box.size
-    r = cell.cfg.physics.paper_radius
+    _L, W, H = cell.cfg.scene_box.size
     if cell.kind == "fold":
         pts, duration = _fold_path(cell, prm)
         duration = pts[-1][0]
@@ -292,17 +335,16 @@ def nominal_path(cell, params: ScriptedParams | None = None, n: int = 60) -> Nom
         def local(t: float) -> np.ndarray:
             return _arc_interp(pts, t)
     elif cell.kind == "press":
-        p0 = cell.cfg.scene_box.to_local(start_pose(cell)[:3, 3])
-        z_face = H + 2 * r
+        frame, x0, x1, z_face, _z_start = _press_geometry(cell)
+        c0 = frame.to_canonical(cell.cfg.scene_box.to_local(start_pose(cell)[:3, 3]))
         t_down, t_slide = 1.5, 4.0
         duration = t_down + t_slide
-        x0, x1 = -L / 2 + 0.025, L / 2 - 0.025
 
         def local(t: float) -> np.ndarray:
-            p = p0.copy()
-            p[2] = p0[2] + (z_face - p0[2]) * min_jerk(t / t_down)
-            p[0] = x0 + (x1 - x0) * min_jerk((t - t_down) / t_slide)
-            return p
+            c = c0.copy()
+            c[2] = c0[2] + (z_face - c0[2]) * min_jerk(t / t_down)
+            c[0] = x0 + (x1 - x0) * min_jerk((t - t_down) / t_slide)
+            return frame.to_box(c)
     else:
         y0, z_pinch = -W / 2 + 0.06, H + PINCH_FIN_HEIGHT - 0.010
         x0, x1 = -0.075 + 0.012, 0.075 - 0.012
@@ -319,7 +361,7 @@ def nominal_path(cell, params: ScriptedParams | None = None, n: int = 60) -> Nom
     return NominalPath(
         duration=duration,
         waypoints=waypoints,
-        orientation=TOOL_DOWN.copy(),
+        orientation=press_tool(cell) if cell.kind == "press" else TOOL_DOWN.copy(),
         box_pose=box_pose,
         box_size=tuple(cell.cfg.scene_box.size),
         kind=cell.kind,

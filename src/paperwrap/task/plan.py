@@ -59,6 +59,8 @@ __all__ = [
     "base_pose",
     "make_plan",
     "minimum_sheet_size",
+    "tool_tilted",
+    "touch_offset",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -496,7 +498,7 @@ def _tool(approach: FloatArray, closing: FloatArray) -> FloatArray:
     return np.column_stack([x, np.cross(z, x), z])
 
 
-def _tool_tilted(n: FloatArray, tilt: float = VERTICAL_FACE_TILT) -> FloatArray:
+def tool_tilted(n: FloatArray, tilt: float = VERTICAL_FACE_TILT) -> FloatArray:
     """Tool for pressing a vertical face of outward normal ``n``: into it and down by ``tilt``.
 
     The tool turns about its y axis, which stays horizontal in the face, so each pad's rounded tip
@@ -507,7 +509,7 @@ def _tool_tilted(n: FloatArray, tilt: float = VERTICAL_FACE_TILT) -> FloatArray:
     return _tool(approach, closing)
 
 
-def _touch_offset(tool: FloatArray, n: FloatArray) -> float:
+def touch_offset(tool: FloatArray, n: FloatArray) -> float:
     """How far the fingertips reach beyond the TCP along ``-n`` [m] (0 for a tool along -n).
 
     The TCP goes this far off a face so the leading fingertip just touches it.
@@ -737,8 +739,8 @@ def _press_bottom_long(geo: _Geometry, side: str, yaw: float, sid: str, order: i
     n = -_Y
     z = min(EDGE_INSET, 0.4 * H)
     x0, x1 = _stroke_x(geo)
-    tool = _tool_tilted(n)
-    y = -W / 2 - t - _touch_offset(tool, n)  # fingertips touching the flap on the side face
+    tool = tool_tilted(n)
+    y = -W / 2 - t - touch_offset(tool, n)  # fingertips touching the flap on the side face
     path = _polyline([np.array([x0, y, z]), np.array([x1, y, z])])
     band = z + _PAD_HALF_WIDTH
     loc = _Local(
@@ -814,8 +816,8 @@ def _press_triangle(sign: float):
         inward = -math.copysign(1.0, corner_y)  # from the edge into the end face, along y
         y = corner_y + inward * min(EDGE_INSET, 0.25 * W)
         m = min(EDGE_INSET, 0.3 * H)
-        tool = _tool_tilted(n)
-        x = -L / 2 - t - _touch_offset(tool, n)
+        tool = tool_tilted(n)
+        x = -L / 2 - t - touch_offset(tool, n)
         path = _polyline([np.array([x, y, m]), np.array([x, y, H - m])])
         u0, u1 = _end_u(geo)
         # The side wall of the tube at this end: the long flap's strip that stood on the side face.
