@@ -1,0 +1,130 @@
+"""Ape-X actors: run environments with a copy of the policy, send transitions and priorities.
+
+`Collector` is plain Python: the learner uses it in its own process for `--actors 0`, and
+`RemoteCollector` wraps it as a Ray actor (one CPU, one torch thread) for `--actors N`. Each
+chunk carries the initial priorities |δ| computed with the actor's copy of the critics (Ape-X),
+so the learner never recomputes them.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import torch
+
+from paperwrap.rl.envs import EnvSpec, PhaseEnvs
+from paperwrap.rl.per import PERSamples
+from paperwrap.rl.sac import td_errors
+
+__all__ = ["Collector", "make_policy", "remote_collector"]
+
+
+def make_policy(net_arch: list[int]):
+    """An SB3 SAC policy for the 31-D observation and the 13-D action (actor + critics)."""
+    import gymnasium as gym
+    from stable_baselines3.sac.policies import SACPolicy
+
+    from paperwrap.envs import OBS_DIM
+    from paperwrap.envs.actions import ACTION_DIM
+
+    obs = gym.spaces.Box(-10.0, 10.0, shape=(OBS_DIM,), dtype=np.float32)
+    act = gym.spaces.Box(-1.0, 1.0, shape=(ACTION_DIM,), dtype=np.float32)
+    return SACPolicy(obs, act, lr_schedule=lambda _: 3e-4, net_arch=list(net_arch))
+
+
+class Collector:
+    """Steps a phase's environments with the latest policy copy; keeps episodes across chunks."""
+
+    def __init__(self, spec: EnvSpec, seed: int, net_arch: list[int], gamma: float) -> None:
+        torch.set_num_threads(1)  # one core per actor: the learner and the other actors keep theirs
+        self.seed = seed
+        self.envs = PhaseEnvs(spec, seed)
+        self.policy = make_policy(net_arch)
+        self.policy.set_training_mode(False)
+        self.gamma = gamma
+        self.ent_coef = 0.0
+        self.has_weights = False
+        self.rng = np.random.default_rng(seed)
+        torch.manual_seed(seed)
+        self._start()
+
+    def pid(self) -> int:
+        return os.getpid()
+
+    def _start(self) -> None:
+        self.subtask, self.env, self.obs = self.envs.next_episode()
+        self.ep_return, self.ep_len = 0.0, 0
+        self.ep_force: list[float] = []
+
+    def set_weights(self, state: dict, ent_coef: float) -> None:
+        self.policy.load_state_dict(state)
+        self.ent_coef = float(ent_coef)
+        self.has_weights = True
+
+    def collect(self, n_steps: int, random: bool) -> dict:
+        """n_steps transitions (o, a, r, o', terminated), their priorities, finished episodes."""
+        obs_b, act_b, rew_b, nobs_b, done_b, episodes = [], [], [], [], [], []
+        for _ in range(n_steps):
+            if random or not self.has_weights:
+                a = self.rng.uniform(-1.0, 1.0, 13).astype(np.float32)
+            else:
+                with torch.no_grad():
+                    a, _ = self.policy.predict(self.obs, deterministic=False)
+            applied = self.env.actions.apply_mask(np.clip(a, -1.0, 1.0)).astype(np.float32)
+            nobs, r, term, trunc, info = self.env.step(applied)
+            obs_b.append(self.obs)
+            act_b.append(applied)
+            rew_b.append(r)
+            nobs_b.append(nobs)
+            done_b.append(float(term))  # a truncation is not terminal: bootstrap through it
+            self.ep_return += r
+            self.ep_len += 1
+            self.ep_force.append(float(np.linalg.norm(info["f_idl"])))
+            self.obs = nobs
+            if term or trunc:
+                episodes.append(
+                    {
+                        "subtask": self.subtask,
+                        "return": self.ep_return,
+                        "length": self.ep_len,
+                        "outcome": info["outcome"],
+                        "mean_f_idl": float(np.mean(self.ep_force)),
+                    }
+                )
+                self._start()
+        out = {
+            "obs": np.asarray(obs_b, np.float32),
+            "act": np.asarray(act_b, np.float32),
+            "rew": np.asarray(rew_b, np.float32),
+            "next_obs": np.asarray(nobs_b, np.float32),
+            "done": np.asarray(done_b, np.float32),
+            "episodes": episodes,
+            "priorities": None,
+        }
+        if self.has_weights:
+            t = {k: torch.as_tensor(out[k]) for k in ("obs", "act", "rew", "next_obs", "done")}
+            batch = PERSamples(
+                observations=t["obs"],
+                actions=t["act"],
+                next_observations=t["next_obs"],
+                dones=t["done"].reshape(-1, 1),
+                rewards=t["rew"].reshape(-1, 1),
+                weights=torch.ones(n_steps, 1),
+                indexes=np.zeros(n_steps, np.int64),
+            )
+            out["priorities"] = td_errors(self.policy, self.ent_coef, self.gamma, batch).numpy()
+        return out
+
+    def close(self) -> None:
+        self.envs.close()
+
+
+def remote_collector(pythonpath: str | None = None):
+    """`Collector` as a Ray actor class with one CPU (imported lazily: Ray is heavy)."""
+    import ray
+
+    opts: dict = {"num_cpus": 1, "max_restarts": 0}
+    if pythonpath:
+        opts["runtime_env"] = {"env_vars": {"PYTHONPATH": pythonpath, "OMP_NUM_THREADS": "1"}}
+    return ray.remote(**opts)(Collector)

@@ -1,0 +1,112 @@
+"""Settings of a training run: phase, stage, budget, SAC and PER hyperparameters, actors.
+
+The stage presets carry the seed's budgets (stage 1: 50k FT / 30k CT1 / 30k CT2 steps in the
+cell without paper; stage 2: 40k / 30k / 30k on the medium paper; stage 3: 20k per phase for the
+thin and the thick paper). Everything is stored with the run (config.json) and its hash with
+every checkpoint.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from paperwrap.envs.actions import F_R_INDEX
+
+__all__ = [
+    "KIND_OF_PHASE",
+    "PHASES",
+    "STAGE1_FORCE_CONSTANTS",
+    "STAGE_STEPS",
+    "PERConfig",
+    "SACConfig",
+    "TrainConfig",
+    "preset",
+]
+
+PHASES = ("FT", "CT1", "CT2")
+KIND_OF_PHASE = {"FT": "fold", "CT1": "press", "CT2": "pinch"}
+
+# The seed's budgets [env steps] per (stage, phase).
+STAGE_STEPS = {
+    1: {"FT": 50_000, "CT1": 30_000, "CT2": 30_000},
+    2: {"FT": 40_000, "CT1": 30_000, "CT2": 30_000},
+    3: {"FT": 20_000, "CT1": 20_000, "CT2": 20_000},
+}
+
+# Stage 1 learns only the position gains; the force part of the action is held at these
+# normalised constants. Chosen before any training and never tuned against a table: the force
+# gains at the middle of their log range (as the sweep's fixed gains), the target force at the
+# scripted expert's 3 N (ScriptedParams.press_force) for FT and CT1; CT2 has no force axis.
+_F3N = 2.0 * 3.0 / 25.0 - 1.0  # 3 N of f_max = 25 N, normalised to [-1, 1]
+STAGE1_FORCE_CONSTANTS: dict[str, dict[int, float]] = {
+    phase: {**{k: 0.0 for k in range(6, 12)}, F_R_INDEX: (-1.0 if phase == "CT2" else _F3N)}
+    for phase in PHASES
+}
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_default=True)
+
+
+class SACConfig(_Strict):
+    learning_rate: float = Field(default=3e-4, gt=0)
+    batch_size: int = Field(default=256, ge=1)
+    gamma: float = Field(default=0.99, gt=0, le=1)
+    tau: float = Field(default=0.005, gt=0, le=1)
+    net_arch: list[int] = Field(default_factory=lambda: [128, 128])
+    learning_starts: int = Field(default=500, ge=0)  # uniform random actions before this
+    utd: float = Field(default=1.0, gt=0, le=16)  # gradient updates per environment step
+    buffer_size: int = Field(default=200_000, ge=100)
+    ent_coef: str = "auto"
+
+
+class PERConfig(_Strict):
+    alpha: float = Field(default=0.6, ge=0, le=1)
+    beta0: float = Field(default=0.4, ge=0, le=1)  # annealed linearly to beta_final
+    beta_final: float = Field(default=1.0, ge=0, le=1)
+    eps: float = Field(default=1e-6, gt=0)
+
+
+class TrainConfig(_Strict):
+    phase: Literal["FT", "CT1", "CT2"] = "FT"
+    stage: Literal[1, 2, 3] = 1
+    paper: Literal["thin", "medium", "thick"] = "medium"
+    nominal: str = "scripted"  # "il", "scripted" or "linear"
+    steps: int = Field(default=50_000, ge=1)
+    seed: int = 0
+    actors: int = Field(default=0, ge=0)  # 0: collect in the learner's process
+    envs_per_actor: int = Field(default=1, ge=1)
+    chunk_steps: int = Field(default=50, ge=1)  # env steps an actor sends per message
+    weight_refresh_steps: int = Field(default=200, ge=1)  # learner steps between policy pushes
+    checkpoint_every: int = Field(default=5_000, ge=1)
+    init_from: str | None = None  # policy or checkpoint of the previous stage
+    position_only: bool = False  # keep the stage-1 force constants (the ablation)
+    sac: SACConfig = SACConfig()
+    per: PERConfig = PERConfig()
+
+    def fixed_actions(self) -> dict[int, float]:
+        """Fixed action dims: stage 1 and the position-only ablation hold the force part."""
+        if self.stage == 1 or self.position_only:
+            return dict(STAGE1_FORCE_CONSTANTS[self.phase])
+        return {}
+
+    def with_paper(self) -> bool:
+        return self.stage != 1
+
+
+def preset(phase: str, stage: int, paper: str | None = None) -> TrainConfig:
+    """The seed's preset for a phase and stage (stage 3 needs thin or thick paper)."""
+    if phase not in PHASES:
+        raise ValueError(f"unknown phase '{phase}': use {', '.join(PHASES)}")
+    if stage not in STAGE_STEPS:
+        raise ValueError(f"unknown stage {stage}: use 1 (no paper), 2 (medium) or 3 (thin/thick)")
+    if stage == 3 and paper not in ("thin", "thick"):
+        raise ValueError(
+            "stage 3 fine-tunes for the thin or the thick paper: pass --paper thin|thick"
+        )
+    paper = paper or "medium"
+    if stage in (1, 2) and paper != "medium":
+        raise ValueError(f"stage {stage} trains on the medium paper (stage 1 without paper)")
+    return TrainConfig(phase=phase, stage=stage, paper=paper, steps=STAGE_STEPS[stage][phase])

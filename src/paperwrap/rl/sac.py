@@ -1,0 +1,117 @@
+"""SB3's SAC with prioritized replay: IS-weighted critic losses, priorities from TD errors.
+
+Only `train()` is overridden, and only where PER needs it: the batch comes from the
+`PrioritizedReplay` with the current β, each critic's squared TD error is multiplied by the
+batch's importance-sampling weights, and the batch's priorities are set to the new |TD error|
+after every gradient step. Networks, optimisers, entropy tuning and target updates are SB3's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch as th
+from stable_baselines3 import SAC
+from stable_baselines3.common.utils import polyak_update
+
+from paperwrap.rl.per import PERSamples, PrioritizedReplay
+
+__all__ = ["PERSAC", "td_errors"]
+
+
+def td_errors(policy, ent_coef: float, gamma: float, batch: PERSamples) -> th.Tensor:
+    """|δ| per transition, mean over the critics: the actors' initial priorities (Ape-X)."""
+    with th.no_grad():
+        next_a, next_logp = policy.actor.action_log_prob(batch.next_observations)
+        next_q = th.cat(policy.critic_target(batch.next_observations, next_a), dim=1)
+        next_q = th.min(next_q, dim=1, keepdim=True)[0] - ent_coef * next_logp.reshape(-1, 1)
+        target = batch.rewards + (1 - batch.dones) * gamma * next_q
+        qs = policy.critic(batch.observations, batch.actions)
+        return th.stack([(q - target).abs() for q in qs]).mean(0).reshape(-1)
+
+
+class PERSAC(SAC):
+    """SAC whose critic losses are weighted by PER's importance-sampling weights."""
+
+    per_beta: float = 0.4
+    last_weights_mean: float = 1.0  # what the last batch's weights were (logged; tests read it)
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        if not isinstance(self.replay_buffer, PrioritizedReplay):
+            raise TypeError(
+                "PERSAC.train needs a PrioritizedReplay as model.replay_buffer "
+                "(paperwrap.rl.learner.Learner sets one)"
+            )
+        self.policy.set_training_mode(True)
+        optimizers = [self.actor.optimizer, self.critic.optimizer]
+        if self.ent_coef_optimizer is not None:
+            optimizers += [self.ent_coef_optimizer]
+        self._update_learning_rate(optimizers)
+
+        ent_coef_losses, ent_coefs, actor_losses, critic_losses, td_means = [], [], [], [], []
+        for gradient_step in range(gradient_steps):
+            batch = self.replay_buffer.sample(batch_size, beta=self.per_beta)
+            w = batch.weights
+            actions_pi, log_prob = self.actor.action_log_prob(batch.observations)
+            log_prob = log_prob.reshape(-1, 1)
+
+            ent_coef_loss = None
+            if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
+                ent_coef = th.exp(self.log_ent_coef.detach())
+                ent_coef_loss = -(
+                    self.log_ent_coef * (log_prob + self.target_entropy).detach()
+                ).mean()
+                ent_coef_losses.append(ent_coef_loss.item())
+                self.ent_coef_optimizer.zero_grad()
+                ent_coef_loss.backward()
+                self.ent_coef_optimizer.step()
+            else:
+                ent_coef = self.ent_coef_tensor
+            ent_coefs.append(ent_coef.item())
+
+            with th.no_grad():
+                next_actions, next_log_prob = self.actor.action_log_prob(batch.next_observations)
+                next_q = th.cat(self.critic_target(batch.next_observations, next_actions), dim=1)
+                next_q, _ = th.min(next_q, dim=1, keepdim=True)
+                next_q = next_q - ent_coef * next_log_prob.reshape(-1, 1)
+                target_q = batch.rewards + (1 - batch.dones) * self.gamma * next_q
+
+            current_q = self.critic(batch.observations, batch.actions)
+            # The one change from SB3: each critic's squared error weighted by the IS weights.
+            critic_loss = 0.5 * sum((w * (q - target_q) ** 2).mean() for q in current_q)
+            critic_losses.append(critic_loss.item())
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            self.critic.optimizer.step()
+
+            with th.no_grad():
+                td = th.stack([(q - target_q).abs() for q in current_q]).mean(0).reshape(-1)
+            self.replay_buffer.update_priorities(batch.indexes, td.numpy())
+            td_means.append(float(td.mean()))
+            self.last_weights_mean = float(w.mean())
+
+            q_pi = th.cat(self.critic(batch.observations, actions_pi), dim=1)
+            min_q_pi, _ = th.min(q_pi, dim=1, keepdim=True)
+            actor_loss = (ent_coef * log_prob - min_q_pi).mean()
+            actor_losses.append(actor_loss.item())
+            self.actor.optimizer.zero_grad()
+            actor_loss.backward()
+            self.actor.optimizer.step()
+
+            if gradient_step % self.target_update_interval == 0:
+                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+                polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+
+        self._n_updates += gradient_steps
+        if gradient_steps:
+            self.logger.record("train/ent_coef", float(np.mean(ent_coefs)))
+            self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
+            self.logger.record("train/critic_loss", float(np.mean(critic_losses)))
+            self.logger.record("train/td_error", float(np.mean(td_means)))
+            self.logger.record("train/per_beta", self.per_beta)
+            if ent_coef_losses:
+                self.logger.record("train/ent_coef_loss", float(np.mean(ent_coef_losses)))
+
+    def ent_coef_value(self) -> float:
+        if self.log_ent_coef is not None:
+            return float(th.exp(self.log_ent_coef.detach()))
+        return float(self.ent_coef_tensor)
