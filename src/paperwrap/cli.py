@@ -16,6 +16,7 @@ app = typer.Typer(
     add_completion=False,
 )
 SCENES = ("fold", "press", "pinch")
+app.add_typer(__import__("paperwrap.cli_cmds.rl", fromlist=["app"]).app, name="rl")
 
 
 def _cell_config(material: str, config: Path | None):

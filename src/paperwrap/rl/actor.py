@@ -52,6 +52,12 @@ class Collector:
     def pid(self) -> int:
         return os.getpid()
 
+    def source(self) -> str:
+        """Where this process imported paperwrap from (Ray workers must see the same tree)."""
+        import paperwrap
+
+        return paperwrap.__file__
+
     def _start(self) -> None:
         self.subtask, self.env, self.obs = self.envs.next_episode()
         self.ep_return, self.ep_len = 0.0, 0

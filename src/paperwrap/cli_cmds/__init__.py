@@ -1,0 +1,1 @@
+"""Sub-command groups of the `paperwrap` command."""

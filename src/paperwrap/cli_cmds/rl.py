@@ -1,0 +1,177 @@
+"""`paperwrap rl`: train the force-control policies (SAC + PER, Ape-X on Ray) and evaluate them."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+
+app = typer.Typer(
+    help="Reinforcement learning of force control (docs/rl.md).", no_args_is_help=True
+)
+
+
+def _run_name(phase: str, stage: int, paper: str, position_only: bool, nominal: str) -> str:
+    name = f"{phase}-stage{stage}"
+    if stage == 3:
+        name += f"-{paper}"
+    if position_only:
+        name += "-position-only"
+    if nominal == "linear":
+        name += "-linear"
+    return name
+
+
+@app.command()
+def train(
+    phase: str = typer.Option("FT", help="FT, CT1 or CT2 (one policy per phase)"),
+    stage: int = typer.Option(1, min=1, max=3, help="1: no paper, 2: medium, 3: thin/thick"),
+    paper: str | None = typer.Option(None, help="stage 3: thin or thick"),
+    steps: int | None = typer.Option(None, min=1, help="env steps (default: the seed's preset)"),
+    seed: int = typer.Option(0, help="training seed"),
+    actors: int = typer.Option(0, min=0, help="Ray actors (0: collect in this process)"),
+    ray_address: str | None = typer.Option(None, help="join a Ray cluster (`ray start --head`)"),
+    nominal: str | None = typer.Option(None, help="il, scripted, linear (default: il if found)"),
+    init_from: str | None = typer.Option(
+        None,
+        help="policy.pt or run dir to start from ('none': from scratch); default: the "
+        "previous stage's run beside --out",
+    ),
+    position_only: bool = typer.Option(False, help="keep the force dims at the stage-1 constants"),
+    checkpoint_every: int | None = typer.Option(None, min=1, help="env steps between checkpoints"),
+    config: Path | None = typer.Option(None, help="JSON with TrainConfig overrides (sac, per, …)"),
+    root: Path = typer.Option(Path("runs/rl"), help="folder of the runs"),
+    out: Path | None = typer.Option(None, help="run dir (default: ROOT/<phase>-stage<n>[-paper])"),
+    resume: bool = typer.Option(False, help="go on from the run's checkpoints/last"),
+    progress: bool = typer.Option(True, help="progress bar"),
+    json_out: bool = typer.Option(False, "--json", help="print one JSON object as the last line"),
+) -> None:
+    """Train one phase's policy for one of the seed's stages."""
+    from paperwrap.rl.config import TrainConfig, preset
+    from paperwrap.rl.envs import default_nominal
+    from paperwrap.rl.learner import train as run_train
+
+    try:
+        base = preset(phase, stage, paper)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+    data = base.model_dump(mode="json")
+    if config is not None:
+        over = json.loads(config.read_text())
+        for k, v in over.items():
+            data[k] = {**data[k], **v} if isinstance(v, dict) else v
+    nominal = nominal or default_nominal()
+    data.update(seed=seed, actors=actors, nominal=nominal, position_only=position_only)
+    if steps is not None:
+        data["steps"] = steps
+    if checkpoint_every is not None:
+        data["checkpoint_every"] = checkpoint_every
+    run_dir = out or root / _run_name(phase, stage, base.paper, position_only, nominal)
+    if init_from is None and stage > 1 and not resume:
+        prev = run_dir.parent / _run_name(phase, stage - 1, "medium", position_only, nominal)
+        if not (prev / "policy.pt").exists():
+            raise typer.BadParameter(
+                f"stage {stage} starts from stage {stage - 1}: no {prev / 'policy.pt'}; train "
+                f"stage {stage - 1} first, pass --init-from PATH, or --init-from none"
+            )
+        init_from = str(prev / "policy.pt")
+    data["init_from"] = None if init_from in (None, "none") else init_from
+    cfg = TrainConfig(**data)
+    summary = run_train(cfg, run_dir, resume=resume, progress=progress, ray_address=ray_address)
+    typer.echo(
+        f"{cfg.phase} stage {cfg.stage}: {summary['steps']} steps, "
+        f"{summary['steps_per_s']:.1f} steps/s, {summary['updates_per_s']:.1f} updates/s, "
+        f"actor restarts {summary['actor_restarts']}; policy {run_dir / 'policy.pt'}"
+    )
+    if json_out:
+        print(json.dumps(summary))
+
+
+@app.command()
+def plot(
+    run_dir: Path = typer.Argument(..., help="a training run dir"),
+    json_out: bool = typer.Option(False, "--json", help="print one JSON object as the last line"),
+) -> None:
+    """Learning curves and a force tracking plot of a run's policy."""
+    from paperwrap.rl.envs import EnvSpec
+    from paperwrap.rl.plots import force_tracking, learning_curves
+    from paperwrap.rl.policy_file import load_policy
+
+    curves = learning_curves(run_dir)
+    pol = load_policy(run_dir / "policy.pt")
+    m = pol.meta
+    spec = EnvSpec(
+        phase=m["phase"],
+        paper=m["paper"],
+        with_paper=m["stage"] != 1,
+        nominal=m["nominal"],
+        fixed_actions=m["fixed_actions"],
+        env_overrides=m.get("env_overrides", {}),
+    )
+    force, outcome = force_tracking(pol, spec, run_dir / "force_tracking.png")
+    typer.echo(f"wrote {curves} and {force} ({outcome})")
+    if json_out:
+        print(json.dumps({"learning_curves": str(curves), "force_tracking": str(force)}))
+
+
+@app.command("eval")
+def evaluate(
+    paper: str = typer.Option("medium", help="medium (Table I), thin or thick (Table II)"),
+    policy_dir: Path | None = typer.Option(
+        None, help="folder with <phase>-stage<n>[-paper]/policy.pt (default: the committed ones)"
+    ),
+    phases: str = typer.Option("FT,CT1,CT2", help="comma-separated phases"),
+    runs: int = typer.Option(10, min=1, help="runs per subtask (the seed: 10)"),
+    nominal: str | None = typer.Option(None, help="il, scripted (default: il if found)"),
+    sweep_json: Path | None = typer.Option(
+        None, "--sweep", help="a `paperwrap sweep --json` result for best_fixed (default: run one)"
+    ),
+    sweep_runs: int = typer.Option(5, min=1, help="runs per level of the best_fixed sweep"),
+    ablation: bool = typer.Option(False, help="the seed's Table IV on FT-1 and CT1-1"),
+    workers: int = typer.Option(2, min=1, help="processes"),
+    allow_mismatch: bool = typer.Option(False, help="evaluate policies whose hashes differ"),
+    out: Path = typer.Option(Path("runs/rl/eval"), help="output folder"),
+    json_out: bool = typer.Option(False, "--json", help="print one JSON object as the last line"),
+) -> None:
+    """The seed's Table I (II with --paper thin|thick, IV with --ablation), Wilson 95 % CIs."""
+    from rich.console import Console
+
+    from paperwrap.rl.envs import default_nominal
+    from paperwrap.rl.evaluate import (
+        PolicyMismatch,
+        ablation_table,
+        default_policy_dir,
+        evaluate_table,
+        render_table,
+    )
+
+    nominal = nominal or default_nominal()
+    pdir = policy_dir or default_policy_dir()
+    sel = [p.strip() for p in phases.split(",") if p.strip()]
+    try:
+        if ablation:
+            result = ablation_table(
+                pdir, nominal=nominal, runs=runs * 2, workers=workers, allow_mismatch=allow_mismatch
+            )
+        else:
+            result = evaluate_table(
+                pdir,
+                paper=paper,
+                phases=sel,
+                runs=runs,
+                nominal=nominal,
+                sweep_json=sweep_json,
+                sweep_runs=sweep_runs,
+                workers=workers,
+                allow_mismatch=allow_mismatch,
+            )
+    except (PolicyMismatch, FileNotFoundError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise SystemExit(2) from None
+    out.mkdir(parents=True, exist_ok=True)
+    name = "ablation" if ablation else f"table_{paper}"
+    (out / f"{name}.json").write_text(json.dumps(result, indent=2))
+    Console().print(render_table(result))
+    if json_out:  # the issue's shape; per-subtask counts and sweep rows are in the file
+        print(json.dumps({k: v for k, v in result.items() if not k.startswith("_")}))

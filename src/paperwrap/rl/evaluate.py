@@ -1,0 +1,315 @@
+"""`paperwrap rl eval`: the seed's Table I protocol (II for thin/thick, IV for the ablation).
+
+Per phase: `runs` runs per subtask on the chosen paper, deterministic (mean) actions, evaluation
+seeds from 2e9 up (training seeds stay below 1.1e9), for
+
+- ``initial``: the stage-1 policy (position gains learned without paper, force dims at the
+  stage-1 constants),
+- ``trained``: stage 2 (medium) or stage 3 (thin / thick),
+- ``best_fixed``: the best constant setting of `paperwrap sweep` for the phase (best f_r for FT and
+  CT1, best position-gain scale for CT2): most successes, then fewest tears + wrinkles.
+
+Outcomes are the environment's (one per run). Counts go into the JSON; the printed table adds
+95 % Wilson intervals beside the seed's Table I.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from paperwrap.rl.config import PHASES
+from paperwrap.rl.envs import EnvSpec, phase_subtasks
+from paperwrap.rl.hashing import PolicyMismatch, check_hashes, config_hashes
+
+__all__ = [
+    "SEED_TABLE_I",
+    "PolicyMismatch",
+    "ablation_table",
+    "best_fixed_action",
+    "default_policy_dir",
+    "evaluate_table",
+    "render_table",
+    "wilson",
+]
+
+EVAL_SEED0 = 2_000_000_000
+OUTCOME_KEYS = {
+    "success": "success",
+    "tear": "tears",
+    "wrinkle": "wrinkles",
+    "no_crease": "no_crease",
+    "not_reached": "not_reached",
+}
+# The seed's Table I success rates (initial → trained), for the printed comparison.
+SEED_TABLE_I = {"FT": 0.95, "CT1": 0.96, "CT2": 0.98}
+
+
+def default_policy_dir() -> Path:
+    return Path(__file__).resolve().parents[1] / "data" / "policies"
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a proportion k/n."""
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, mid - half), min(1.0, mid + half)
+
+
+def _counts(outcomes: list[str]) -> dict[str, int]:
+    c = {"runs": len(outcomes)}
+    for outcome, key in OUTCOME_KEYS.items():
+        c[key] = sum(o == outcome for o in outcomes)
+    return c
+
+
+# ---------------------------------------------------------------------- episodes (workers)
+@functools.lru_cache(maxsize=8)
+def _policy(path: str):
+    from paperwrap.rl.policy_file import load_policy
+
+    return load_policy(Path(path))
+
+
+_ENVS: dict = {}
+
+
+def _episode(job: tuple) -> tuple[str, float]:
+    """(outcome, mean ‖f_idl‖) of one deterministic episode."""
+    spec_items, subtask, seed, actor = job
+    spec = EnvSpec(**dict(spec_items))
+    key = (repr(spec), subtask)
+    if key not in _ENVS:
+        _ENVS[key] = spec.make(subtask)
+    env = _ENVS[key]
+    obs, _ = env.reset(seed=seed)
+    pol = _policy(actor) if isinstance(actor, str) else None
+    const = None if pol else np.asarray(actor, np.float32)
+    forces = []
+    while True:
+        a = pol.act(obs) if pol else const
+        obs, _, term, trunc, info = env.step(a)
+        forces.append(float(np.linalg.norm(info["f_idl"])))
+        if term or trunc:
+            return info["outcome"], float(np.mean(forces))
+
+
+def _spec_items(spec: EnvSpec) -> tuple:
+    return tuple((k, v if not isinstance(v, dict) else dict(v)) for k, v in spec.__dict__.items())
+
+
+def _run_jobs(jobs: list[tuple], workers: int) -> list[tuple[str, float]]:
+    from tqdm import tqdm
+
+    if workers <= 1:
+        return [_episode(j) for j in tqdm(jobs, desc="eval", unit="run")]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        return list(tqdm(pool.map(_episode, jobs), total=len(jobs), desc="eval", unit="run"))
+
+
+# ---------------------------------------------------------------------- policies
+def _checked(path: Path, allow_mismatch: bool) -> dict:
+    from paperwrap.rl.policy_file import load_policy
+
+    meta = load_policy(path).meta
+    current = config_hashes(meta["paper"], meta["nominal"], meta.get("env_overrides", {}))
+    if not allow_mismatch:
+        check_hashes(meta["hashes"], current, f"policy {path}")
+    return meta
+
+
+def best_fixed_action(phase: str, paper: str, sweep_json: Path | None, runs: int, workers: int):
+    """(normalised constant action, the sweep row it came from)."""
+    from paperwrap.config.env import EnvConfig
+    from paperwrap.experiments.sweep import KF_FIXED, KP_FIXED, run_sweep
+
+    sub = f"{phase}-1"
+    if sweep_json is not None:
+        rows = [r for r in json.loads(Path(sweep_json).read_text())["rows"]]
+    else:
+        from dataclasses import asdict
+
+        rows = [asdict(r) for r in run_sweep([sub], [paper], 5, runs, [0.0], workers=workers)]
+    rows = [r for r in rows if r["subtask"] == sub and r["paper"] == paper and r["offset_mm"] == 0]
+    if not rows:
+        raise FileNotFoundError(f"the sweep has no {sub} rows on {paper} paper: run it with them")
+    best = max(rows, key=lambda r: (r["success"], -(r["tear"] + r["wrinkle"]), -r["f_r"]))
+    a = np.zeros(13, np.float32)
+    a[6:12] = KF_FIXED
+    if phase == "CT2":
+        a[:6] = 2.0 * best["kp_scale"] - 1.0
+        a[12] = -1.0
+    else:
+        a[:6] = KP_FIXED
+        a[12] = 2.0 * best["f_r"] / EnvConfig().f_max - 1.0
+    return a.tolist(), best
+
+
+def _policy_path(pdir: Path, phase: str, stage: int, paper: str, suffix: str = "") -> Path:
+    name = f"{phase}-stage{stage}" + (f"-{paper}" if stage == 3 else "") + suffix
+    return Path(pdir) / name / "policy.pt"
+
+
+def evaluate_table(
+    pdir: Path,
+    *,
+    paper: str = "medium",
+    phases: list[str] = PHASES,
+    runs: int = 10,
+    nominal: str = "scripted",
+    sweep_json: Path | None = None,
+    sweep_runs: int = 5,
+    workers: int = 2,
+    allow_mismatch: bool = False,
+) -> dict:
+    """Table I (medium) or II (thin / thick): counts per phase for the three settings."""
+    if paper not in ("thin", "medium", "thick"):
+        raise ValueError(f"unknown paper '{paper}': use thin, medium or thick")
+    settings: dict[str, dict] = {"initial": {}, "trained": {}, "best_fixed": {}}
+    jobs, keys = [], []
+    details: dict = {"per_subtask": {}, "best_fixed_rows": {}, "policies": {}}
+    for phase in phases:
+        if phase not in PHASES:
+            raise ValueError(f"unknown phase '{phase}': use {', '.join(PHASES)}")
+        init = _policy_path(pdir, phase, 1, paper)
+        trained = _policy_path(pdir, phase, 2 if paper == "medium" else 3, paper)
+        for p in (init, trained):
+            meta = _checked(p, allow_mismatch)
+            details["policies"][str(p)] = {k: meta[k] for k in ("steps", "seed", "command")}
+        const, row = best_fixed_action(phase, paper, sweep_json, sweep_runs, workers)
+        details["best_fixed_rows"][phase] = row
+        spec = EnvSpec(phase=phase, paper=paper, with_paper=True, nominal=nominal)
+        for si, sub in enumerate(phase_subtasks(phase)):
+            for r in range(runs):
+                seed = EVAL_SEED0 + 1000 * si + r
+                for name, actor in (
+                    ("initial", str(init)),
+                    ("trained", str(trained)),
+                    ("best_fixed", const),
+                ):
+                    jobs.append((_spec_items(spec), sub, seed, actor))
+                    keys.append((name, phase, sub))
+    results = _run_jobs(jobs, workers)
+    grouped: dict = {}
+    for (name, phase, sub), (outcome, f) in zip(keys, results, strict=True):
+        grouped.setdefault((name, phase), []).append((sub, outcome, f))
+    mean_f: dict = {}
+    for (name, phase), rows in grouped.items():
+        settings[name][phase] = _counts([o for _, o, _ in rows])
+        per = details["per_subtask"].setdefault(name, {}).setdefault(phase, {})
+        for sub in dict.fromkeys(s for s, _, _ in rows):
+            per[sub] = _counts([o for s, o, _ in rows if s == sub])
+        mean_f.setdefault(name, {})[phase] = float(np.mean([f for _, _, f in rows]))
+    result = {"paper": paper, "nominal": nominal, **settings}
+    if paper != "medium":
+        result["mean_f_idl"] = mean_f
+    details["mean_f_idl"] = mean_f
+    result["_details"] = details
+    return result
+
+
+def ablation_table(
+    pdir: Path,
+    *,
+    nominal: str = "scripted",
+    runs: int = 20,
+    workers: int = 2,
+    allow_mismatch: bool = False,
+) -> dict:
+    """Table IV on FT-1 and CT1-1: IL + RL, only RL (linear nominal), only position control."""
+    variants = {
+        "il_rl": ("", nominal),
+        "rl_only": ("-linear", "linear"),
+        "position_only": ("-position-only", nominal),
+    }
+    jobs, keys, missing = [], [], {}
+    for name, (suffix, nom) in variants.items():
+        for phase in ("FT", "CT1"):
+            path = _policy_path(pdir, phase, 2, "medium", suffix)
+            if not path.exists():
+                missing[f"{name}/{phase}"] = (
+                    f"no {path}: paperwrap rl train --phase {phase} --stage 2"
+                    + (" --nominal linear" if nom == "linear" else "")
+                    + (" --position-only" if name == "position_only" else "")
+                )
+                continue
+            _checked(path, allow_mismatch)
+            spec = EnvSpec(phase=phase, paper="medium", with_paper=True, nominal=nom)
+            for r in range(runs):
+                jobs.append((_spec_items(spec), f"{phase}-1", EVAL_SEED0 + r, str(path)))
+                keys.append((name, phase))
+    results = _run_jobs(jobs, workers)
+    table: dict = {name: {} for name in variants}
+    grouped: dict = {}
+    for key, (outcome, _) in zip(keys, results, strict=True):
+        grouped.setdefault(key, []).append(outcome)
+    for (name, phase), outs in grouped.items():
+        table[name][phase] = _counts(outs)
+    return {"paper": "medium", "nominal": nominal, "ablation": table, "missing": missing}
+
+
+def _cell(c: dict | None, key: str) -> str:
+    if not c:
+        return "–"
+    lo, hi = wilson(c[key], c["runs"])
+    return f"{c[key]}/{c['runs']} [{lo:.2f}, {hi:.2f}]"
+
+
+def render_table(result: dict):
+    from rich.table import Table
+
+    if "ablation" in result:
+        t = Table(title="Table IV (ablation), FT-1 and CT1-1: success [95 % Wilson]")
+        t.add_column("variant")
+        for phase in ("FT", "CT1"):
+            t.add_column(f"{phase} success")
+            t.add_column(f"{phase} tear+wrinkle")
+        for name, per in result["ablation"].items():
+            row = [name]
+            for phase in ("FT", "CT1"):
+                c = per.get(phase)
+                row.append(_cell(c, "success"))
+                row.append("–" if not c else f"{c['tears'] + c['wrinkles']}/{c['runs']}")
+            t.add_row(*row)
+        return t
+    t = Table(
+        title=f"Table {'I' if result['paper'] == 'medium' else 'II'} ({result['paper']} "
+        f"paper, {result['nominal']} nominal): counts [95 % Wilson of success]"
+    )
+    for col in (
+        "phase",
+        "setting",
+        "success",
+        "tears",
+        "wrinkles",
+        "no crease",
+        "not reached",
+        "seed success (trained)",
+    ):
+        t.add_column(col)
+    phases = list(result["trained"])
+    for phase in phases:
+        for name in ("initial", "trained", "best_fixed"):
+            c = result[name].get(phase)
+            if not c:
+                continue
+            t.add_row(
+                phase,
+                name,
+                _cell(c, "success"),
+                str(c["tears"]),
+                str(c["wrinkles"]),
+                str(c["no_crease"]),
+                str(c["not_reached"]),
+                f"{SEED_TABLE_I[phase]:.2f}" if name == "trained" else "",
+            )
+    return t

@@ -1,0 +1,138 @@
+"""Prioritized replay and the PER-weighted SAC update (no simulation: fast)."""
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from paperwrap.rl.evaluate import wilson
+from paperwrap.rl.per import PrioritizedReplay, beta_at
+
+OBS, ACT = 31, 13
+
+
+def _filled(n=200, alpha=0.6, seed=0):
+    rng = np.random.default_rng(seed)
+    rb = PrioritizedReplay(1000, OBS, ACT, alpha=alpha)
+    rb.add(
+        rng.normal(size=(n, OBS)).astype(np.float32),
+        rng.uniform(-1, 1, (n, ACT)).astype(np.float32),
+        rng.normal(size=n).astype(np.float32),
+        rng.normal(size=(n, OBS)).astype(np.float32),
+        np.zeros(n, np.float32),
+    )
+    return rb
+
+
+def test_high_td_transitions_are_sampled_more_and_weighted_less():
+    rb = _filled(200)
+    td = np.full(200, 0.01)
+    td[:10] = 10.0  # 5 % of the buffer with a large TD error
+    rb.update_priorities(np.arange(200), td)
+    hits, w_hi, w_lo = 0, [], []
+    for _ in range(20):
+        s = rb.sample(256, beta=0.5)
+        hi = s.indexes < 10
+        hits += hi.sum()
+        w = s.weights.numpy().ravel()
+        w_hi += w[hi].tolist()
+        w_lo += w[~hi].tolist()
+    frac = hits / (20 * 256)
+    assert frac > 0.5  # uniform sampling would give 0.05
+    assert np.mean(w_hi) < np.mean(w_lo)  # importance sampling corrects the bias
+    assert max(w_hi + w_lo) <= 1.0 + 1e-6
+
+
+def test_new_transitions_get_the_max_priority():
+    rb = _filled(50)
+    rb.update_priorities(np.arange(50), np.linspace(0.1, 3.0, 50))
+    rb.add(
+        *(np.zeros((1, d), np.float32) for d in (OBS, ACT)),
+        np.zeros(1),
+        np.zeros((1, OBS)),
+        np.zeros(1),
+    )
+    assert rb.priorities[50] == pytest.approx(rb.priorities[:50].max())
+
+
+def test_replay_round_trip_keeps_transitions_and_priorities(tmp_path):
+    rb = _filled(80)
+    rb.update_priorities(np.arange(80), np.arange(80) * 0.1)
+    rb.save(tmp_path / "r.npz")
+    rb2 = PrioritizedReplay(1000, OBS, ACT, alpha=0.6)
+    rb2.load(tmp_path / "r.npz")
+    assert len(rb2) == 80
+    np.testing.assert_allclose(rb2.priorities[:80], rb.priorities[:80], rtol=1e-9)
+    np.testing.assert_array_equal(
+        rb2.rb.get_all_transitions()["obs"], rb.rb.get_all_transitions()["obs"]
+    )
+
+
+def _model():
+    from paperwrap.rl.learner import _Spaces
+    from paperwrap.rl.sac import PERSAC
+
+    m = PERSAC(
+        "MlpPolicy",
+        _Spaces(),
+        buffer_size=1,
+        batch_size=32,
+        seed=0,
+        device="cpu",
+        policy_kwargs={"net_arch": [32, 32]},
+    )
+    from stable_baselines3.common.logger import configure
+
+    m.set_logger(configure(None, [""]))
+    m.replay_buffer = _filled(200)
+    return m
+
+
+def _critic_params(m):
+    return torch.cat([p.detach().flatten().clone() for p in m.critic.parameters()])
+
+
+def test_is_weights_reach_both_critic_losses(monkeypatch):
+    m = _model()
+    rb = m.replay_buffer
+    orig = rb.sample
+
+    def zero_weights(batch_size, beta):
+        s = orig(batch_size, beta)
+        s.weights = torch.zeros_like(s.weights)
+        return s
+
+    before = _critic_params(m)
+    monkeypatch.setattr(rb, "sample", zero_weights)
+    m.train(1, 32)
+    # Zero weights: zero critic loss, zero gradient, Adam does not move the critics.
+    assert torch.allclose(_critic_params(m), before)
+    monkeypatch.setattr(rb, "sample", orig)
+    m.train(1, 32)
+    assert not torch.allclose(_critic_params(m), before)
+
+
+def test_priorities_follow_the_td_errors_after_every_batch():
+    m = _model()
+    rb = m.replay_buffer
+    before = rb.priorities[:200].copy()  # all at the initial max priority (1.0)
+    m.train(3, 32)
+    changed = np.flatnonzero(~np.isclose(rb.priorities[:200], before))
+    assert 32 <= len(changed) <= 96  # three batches of 32, some indexes drawn twice
+
+
+def test_beta_anneals_to_one():
+    assert beta_at(0, 100, 0.4) == pytest.approx(0.4)
+    assert beta_at(50, 100, 0.4) == pytest.approx(0.7)
+    assert beta_at(100, 100, 0.4) == pytest.approx(1.0)
+    assert beta_at(500, 100, 0.4) == pytest.approx(1.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(1, 500), data=st.data())
+def test_wilson_interval_contains_the_estimate(n, data):
+    k = data.draw(st.integers(0, n))
+    lo, hi = wilson(k, n)
+    assert 0.0 <= lo <= k / n + 1e-12
+    assert k / n <= hi + 1e-12 <= 1.0 + 1e-12
