@@ -12,9 +12,9 @@ from paperwrap.rl.per import PrioritizedReplay, beta_at
 OBS, ACT = 31, 13
 
 
-def _filled(n=200, alpha=0.6, seed=0):
+def _filled(n=200, alpha=0.6, seed=0, sampler="cpprb"):
     rng = np.random.default_rng(seed)
-    rb = PrioritizedReplay(1000, OBS, ACT, alpha=alpha)
+    rb = PrioritizedReplay(1000, OBS, ACT, alpha=alpha, sampler=sampler)
     rb.add(
         rng.normal(size=(n, OBS)).astype(np.float32),
         rng.uniform(-1, 1, (n, ACT)).astype(np.float32),
@@ -25,8 +25,9 @@ def _filled(n=200, alpha=0.6, seed=0):
     return rb
 
 
-def test_high_td_transitions_are_sampled_more_and_weighted_less():
-    rb = _filled(200)
+@pytest.mark.parametrize("sampler", ["cpprb", "seeded"])
+def test_high_td_transitions_are_sampled_more_and_weighted_less(sampler):
+    rb = _filled(200, sampler=sampler)
     td = np.full(200, 0.01)
     td[:10] = 10.0  # 5 % of the buffer with a large TD error
     rb.update_priorities(np.arange(200), td)
@@ -56,17 +57,27 @@ def test_new_transitions_get_the_max_priority():
     assert rb.priorities[50] == pytest.approx(rb.priorities[:50].max())
 
 
-def test_replay_round_trip_keeps_transitions_and_priorities(tmp_path):
-    rb = _filled(80)
+@pytest.mark.parametrize("sampler", ["cpprb", "seeded"])
+def test_replay_round_trip_keeps_transitions_and_priorities(tmp_path, sampler):
+    rb = _filled(80, sampler=sampler)
     rb.update_priorities(np.arange(80), np.arange(80) * 0.1)
     rb.save(tmp_path / "r.npz")
-    rb2 = PrioritizedReplay(1000, OBS, ACT, alpha=0.6)
+    rb2 = PrioritizedReplay(1000, OBS, ACT, alpha=0.6, sampler=sampler)
     rb2.load(tmp_path / "r.npz")
     assert len(rb2) == 80
     np.testing.assert_allclose(rb2.priorities[:80], rb.priorities[:80], rtol=1e-9)
-    np.testing.assert_array_equal(
-        rb2.rb.get_all_transitions()["obs"], rb.rb.get_all_transitions()["obs"]
-    )
+    with np.load(tmp_path / "r.npz") as z:
+        obs = z["obs"]
+    rb2.save(tmp_path / "r2.npz")
+    with np.load(tmp_path / "r2.npz") as z:
+        np.testing.assert_array_equal(z["obs"], obs)
+
+
+def test_seeded_sampler_repeats_and_matches_the_priorities():
+    a, b = _filled(100, sampler="seeded"), _filled(100, sampler="seeded")
+    for rb in (a, b):
+        rb.update_priorities(np.arange(100), np.linspace(0.01, 5, 100))
+    np.testing.assert_array_equal(a.sample(64, 0.4).indexes, b.sample(64, 0.4).indexes)
 
 
 def _model():

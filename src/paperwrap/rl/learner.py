@@ -154,7 +154,13 @@ class Learner:
         from paperwrap.envs.actions import ACTION_DIM
 
         self.replay = PrioritizedReplay(
-            s.buffer_size, OBS_DIM, ACTION_DIM, alpha=self.cfg.per.alpha, eps=self.cfg.per.eps
+            s.buffer_size,
+            OBS_DIM,
+            ACTION_DIM,
+            alpha=self.cfg.per.alpha,
+            eps=self.cfg.per.eps,
+            sampler=self.cfg.per.sampler,
+            seed=self.cfg.seed + 7 * self.generation,
         )
         if resume and last.exists():
             self.replay.load(last / "replay.npz")
