@@ -1,0 +1,46 @@
+"""Ape-X actors on Ray: one session shared by these tests; an actor killed mid-run is replaced."""
+
+import os
+import signal
+from pathlib import Path
+
+import pytest
+
+from paperwrap.rl.config import TrainConfig
+from paperwrap.rl.learner import Learner
+
+ray = pytest.importorskip("ray")
+SMALL = {"learning_starts": 50, "batch_size": 32, "net_arch": [32, 32]}
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+
+
+@pytest.fixture(scope="module")
+def ray_session(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("ray")
+    ray.init(
+        num_cpus=2,
+        include_dashboard=False,
+        log_to_driver=False,
+        _temp_dir=str(tmp),
+        runtime_env={"env_vars": {"PYTHONPATH": SRC}},
+    )
+    yield
+    ray.shutdown()
+
+
+def test_a_killed_actor_is_restarted_and_training_goes_on(ray_session, tmp_path):
+    cfg = TrainConfig(phase="CT2", stage=1, steps=300, actors=1, chunk_steps=25,
+                      checkpoint_every=1000, weight_refresh_steps=50, sac=SMALL)
+    seen = {}
+
+    def kill_once(learner):
+        if "pid" not in seen and learner.step >= 100:
+            seen["src"] = ray.get(learner.handles[0].source.remote())
+            seen["pid"] = learner.actor_pid(0)
+            os.kill(seen["pid"], signal.SIGKILL)
+
+    summary = Learner(cfg, tmp_path / "run", progress=False, hook=kill_once).run()
+    assert summary["steps"] >= 300
+    assert summary["actor_restarts"] >= 1
+    # The actor imported this tree, not another checkout's paperwrap.
+    assert seen["src"].startswith(SRC)
