@@ -9,6 +9,7 @@ so the learner never recomputes them.
 from __future__ import annotations
 
 import os
+import time
 
 import numpy as np
 import torch
@@ -46,6 +47,7 @@ class Collector:
         self.ent_coef = 0.0
         self.has_weights = False
         self.rng = np.random.default_rng(seed)
+        self.timing: dict[str, float] = {"env": 0.0, "policy": 0.0}
         torch.manual_seed(seed)
         self._start()
 
@@ -72,13 +74,17 @@ class Collector:
         """n_steps transitions (o, a, r, o', terminated), their priorities, finished episodes."""
         obs_b, act_b, rew_b, nobs_b, done_b, episodes = [], [], [], [], [], []
         for _ in range(n_steps):
+            t0 = time.perf_counter()
             if random or not self.has_weights:
                 a = self.rng.uniform(-1.0, 1.0, 13).astype(np.float32)
             else:
                 with torch.no_grad():
                     a, _ = self.policy.predict(self.obs, deterministic=False)
+            t1 = time.perf_counter()
             applied = self.env.actions.apply_mask(np.clip(a, -1.0, 1.0)).astype(np.float32)
             nobs, r, term, trunc, info = self.env.step(applied)
+            self.timing["policy"] += t1 - t0
+            self.timing["env"] += time.perf_counter() - t1
             obs_b.append(self.obs)
             act_b.append(applied)
             rew_b.append(r)
@@ -108,6 +114,7 @@ class Collector:
             "episodes": episodes,
             "priorities": None,
         }
+        t2 = time.perf_counter()
         if self.has_weights:
             t = {k: torch.as_tensor(out[k]) for k in ("obs", "act", "rew", "next_obs", "done")}
             batch = PERSamples(
@@ -120,7 +127,19 @@ class Collector:
                 indexes=np.zeros(n_steps, np.int64),
             )
             out["priorities"] = td_errors(self.policy, self.ent_coef, self.gamma, batch).numpy()
+        self.timing["priorities"] = self.timing.get("priorities", 0.0) + time.perf_counter() - t2
         return out
+
+    def collect_for(self, seconds: float, chunk: int = 50) -> dict:
+        """Collect chunks for `seconds` (the benchmark): steps, elapsed, where the time went."""
+        import time
+
+        t0 = time.perf_counter()
+        steps = 0
+        self.timing = {"env": 0.0, "policy": 0.0}
+        while time.perf_counter() - t0 < seconds:
+            steps += len(self.collect(chunk, random=False)["rew"])
+        return {"steps": steps, "elapsed": time.perf_counter() - t0, **self.timing}
 
     def close(self) -> None:
         self.envs.close()
