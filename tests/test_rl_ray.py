@@ -29,8 +29,16 @@ def ray_session(tmp_path_factory):
 
 
 def test_a_killed_actor_is_restarted_and_training_goes_on(ray_session, tmp_path):
-    cfg = TrainConfig(phase="CT2", stage=1, steps=300, actors=1, chunk_steps=25,
-                      checkpoint_every=1000, weight_refresh_steps=50, sac=SMALL)
+    cfg = TrainConfig(
+        phase="CT2",
+        stage=1,
+        steps=300,
+        actors=1,
+        chunk_steps=25,
+        checkpoint_every=1000,
+        weight_refresh_steps=50,
+        sac=SMALL,
+    )
     seen = {}
 
     def kill_once(learner):

@@ -1,0 +1,120 @@
+"""`rl eval`: the Table I shape, hash refusal naming the part, per-subtask counts."""
+
+import json
+
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from paperwrap.cli import app
+from paperwrap.rl.config import TrainConfig
+from paperwrap.rl.evaluate import best_fixed_action, evaluate_table
+from paperwrap.rl.hashing import PolicyMismatch
+from paperwrap.rl.learner import train
+
+SMALL = {"learning_starts": 50, "batch_size": 32, "net_arch": [32, 32]}
+KEYS = {"runs", "success", "tears", "wrinkles", "no_crease", "not_reached"}
+
+
+@pytest.fixture(scope="module")
+def policies(tmp_path_factory):
+    root = tmp_path_factory.mktemp("policies")
+    base = dict(phase="CT2", steps=100, checkpoint_every=1000, sac=SMALL, nominal="scripted")
+    train(TrainConfig(stage=1, **base), root / "CT2-stage1", progress=False)
+    train(
+        TrainConfig(stage=2, init_from=str(root / "CT2-stage1"), **base),
+        root / "CT2-stage2",
+        progress=False,
+    )
+    sweep = root / "sweep.json"
+    rows = [
+        {
+            "subtask": "CT2-1",
+            "paper": "medium",
+            "f_r": 0.0,
+            "kp_scale": s,
+            "offset_mm": 0.0,
+            "runs": 5,
+            "success": ok,
+            "tear": t,
+            "wrinkle": 0.0,
+            "no_crease": 0.0,
+            "not_reached": 1 - ok - t,
+        }
+        for s, ok, t in ((0.25, 0.2, 0.4), (0.75, 0.6, 0.2), (1.0, 0.6, 0.4))
+    ]
+    sweep.write_text(json.dumps({"f_max": 25.0, "rows": rows}))
+    return root, sweep
+
+
+def test_best_fixed_picks_most_success_then_fewest_tears(policies):
+    _, sweep = policies
+    a, row = best_fixed_action("CT2", "medium", sweep, 5, 1)
+    assert row["kp_scale"] == 0.75 and a[0] == pytest.approx(0.5) and a[12] == -1.0
+
+
+def test_eval_json_has_the_issue_shape(policies):
+    root, sweep = policies
+    runner = CliRunner()
+    res = runner.invoke(
+        app,
+        [
+            "rl",
+            "eval",
+            "--policy-dir",
+            str(root),
+            "--phases",
+            "CT2",
+            "--runs",
+            "1",
+            "--sweep",
+            str(sweep),
+            "--workers",
+            "1",
+            "--nominal",
+            "scripted",
+            "--out",
+            str(root / "eval"),
+            "--json",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output.strip().splitlines()[-1])
+    assert set(out) == {"paper", "nominal", "initial", "trained", "best_fixed"}
+    assert out["paper"] == "medium" and out["nominal"] == "scripted"
+    for name in ("initial", "trained", "best_fixed"):
+        assert set(out[name]["CT2"]) == KEYS and out[name]["CT2"]["runs"] == 1
+    full = json.loads((root / "eval" / "table_medium.json").read_text())
+    assert set(full["_details"]["per_subtask"]["trained"]["CT2"]) == {"CT2-1"}
+
+
+def test_eval_refuses_a_policy_trained_on_another_cell(policies, tmp_path):
+    root, sweep = policies
+    bad = tmp_path / "pol"
+    for stage in (1, 2):
+        d = bad / f"CT2-stage{stage}"
+        d.mkdir(parents=True)
+        state = torch.load(root / f"CT2-stage{stage}" / "policy.pt", weights_only=False)
+        if stage == 2:
+            state["meta"]["hashes"]["physics"] = "0123456789abcdef"
+        torch.save(state, d / "policy.pt")
+    with pytest.raises(PolicyMismatch, match="physics"):
+        evaluate_table(bad, phases=["CT2"], runs=1, sweep_json=sweep, workers=1)
+    res = CliRunner().invoke(
+        app,
+        [
+            "rl",
+            "eval",
+            "--policy-dir",
+            str(bad),
+            "--phases",
+            "CT2",
+            "--sweep",
+            str(sweep),
+            "--workers",
+            "1",
+            "--runs",
+            "1",
+        ],
+    )
+    assert res.exit_code == 2
