@@ -70,6 +70,10 @@ class Collector:
         self.ent_coef = float(ent_coef)
         self.has_weights = True
 
+    def set_weights_packed(self, packed: tuple[dict, float]) -> None:
+        """set_weights from one (state, ent_coef) object (Ray passes a shared ref's value)."""
+        self.set_weights(*packed)
+
     def collect(self, n_steps: int, random: bool) -> dict:
         """n_steps transitions (o, a, r, o', terminated), their priorities, finished episodes."""
         obs_b, act_b, rew_b, nobs_b, done_b, episodes = [], [], [], [], [], []

@@ -269,6 +269,7 @@ class Learner:
         pending: dict = {}
         pushed_at = -(10**9)
         weights_ref = None
+        sent: dict = {}  # the weights each actor was last sent: only new ones travel
         episodes_out = (self.run_dir / "episodes.csv").open("a", newline="")
         ep_writer = csv.DictWriter(episodes_out, _EP_FIELDS)
         if episodes_out.tell() == 0:
@@ -284,7 +285,8 @@ class Learner:
                 pushed_at = self.step
                 for i, h in enumerate(self.handles):
                     if weights_ref is not None:
-                        h.set_weights.remote(*ray.get(weights_ref))
+                        h.set_weights_packed.remote(weights_ref)
+                        sent[i] = weights_ref
                     pending[self._submit(i)] = i
             elif self._use_policy():
                 self.local.set_weights(*self._weights())
@@ -295,10 +297,11 @@ class Learner:
                     if chunk is None:
                         continue
                     if self._use_policy() and self.step - pushed_at >= cfg.weight_refresh_steps:
-                        weights_ref = ray.put(self._weights())
+                        weights_ref = ray.put(self._weights())  # one copy for all actors
                         pushed_at = self.step
-                    if weights_ref is not None and self._use_policy():
-                        self.handles[i].set_weights.remote(*ray.get(weights_ref))
+                    if weights_ref is not None and sent.get(i) is not weights_ref:
+                        self.handles[i].set_weights_packed.remote(weights_ref)
+                        sent[i] = weights_ref
                     pending[
                         self.handles[i].collect.remote(cfg.chunk_steps, not self._use_policy())
                     ] = i
