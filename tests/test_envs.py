@@ -174,10 +174,16 @@ def test_step_after_end_is_refused():
 
 
 def test_envs_import_no_learning_code():
+    import subprocess
     import sys
 
     assert paperwrap.envs is not None
-    assert not any(m.startswith(("paperwrap.il", "paperwrap.rl")) for m in sys.modules)
+    # A fresh interpreter: other tests in this process may have imported il or rl themselves.
+    code = (
+        "import sys, paperwrap.envs; "
+        "sys.exit(any(m.startswith(('paperwrap.il', 'paperwrap.rl')) for m in sys.modules))"
+    )
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
 
 
 @pytest.mark.parametrize("kind", ["fold", "press"])
