@@ -119,7 +119,9 @@ def plot(
 def evaluate(
     paper: str = typer.Option("medium", help="medium (Table I), thin or thick (Table II)"),
     policy_dir: Path | None = typer.Option(
-        None, help="folder with <phase>-stage<n>[-paper]/policy.pt (default: the committed ones)"
+        None,
+        help="folder with <phase>-stage<n>[-paper]/policy.pt (default: the committed ones; "
+        "their ablation/ folder for --ablation)",
     ),
     phases: str = typer.Option("FT,CT1,CT2", help="comma-separated phases"),
     runs: int = typer.Option(10, min=1, help="runs per subtask (the seed: 10)"),
@@ -147,7 +149,8 @@ def evaluate(
     )
 
     nominal = nominal or default_nominal()
-    pdir = policy_dir or default_policy_dir()
+    # The ablation's variants share one budget: they live apart from the Table I policies.
+    pdir = policy_dir or (default_policy_dir() / "ablation" if ablation else default_policy_dir())
     sel = [p.strip() for p in phases.split(",") if p.strip()]
     try:
         if ablation:
