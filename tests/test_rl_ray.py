@@ -52,3 +52,24 @@ def test_a_killed_actor_is_restarted_and_training_goes_on(ray_session, tmp_path)
     assert summary["actor_restarts"] >= 1
     # The actor imported this tree, not another checkout's paperwrap.
     assert seen["src"].startswith(SRC)
+
+
+def test_one_ray_actor_same_seed_same_run(ray_session, tmp_path):
+    import torch
+
+    cfg = TrainConfig(
+        phase="CT2",
+        stage=1,
+        steps=150,
+        actors=1,
+        chunk_steps=25,
+        checkpoint_every=1000,
+        weight_refresh_steps=50,
+        sac=SMALL,
+        per={"sampler": "seeded"},
+    )
+    for name in ("a", "b"):
+        Learner(cfg, tmp_path / name, progress=False).run()
+    wa = torch.load(tmp_path / "a" / "policy.pt", weights_only=False)["actor"]
+    wb = torch.load(tmp_path / "b" / "policy.pt", weights_only=False)["actor"]
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
