@@ -78,7 +78,11 @@ def train(
         init_from = str(prev / "policy.pt")
     data["init_from"] = None if init_from in (None, "none") else init_from
     cfg = TrainConfig(**data)
-    summary = run_train(cfg, run_dir, resume=resume, progress=progress, ray_address=ray_address)
+    try:
+        summary = run_train(cfg, run_dir, resume=resume, progress=progress, ray_address=ray_address)
+    except (FileExistsError, FileNotFoundError, ValueError, RuntimeError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise SystemExit(2) from None
     typer.echo(
         f"{cfg.phase} stage {cfg.stage}: {summary['steps']} steps, "
         f"{summary['steps_per_s']:.1f} steps/s, {summary['updates_per_s']:.1f} updates/s, "
