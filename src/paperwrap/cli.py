@@ -17,11 +17,14 @@ app = typer.Typer(
 )
 SCENES = ("fold", "press", "pinch")
 
+# Sub-command groups (each module imports its heavy dependencies lazily, inside the commands).
 from paperwrap.cli_cmds import demos as _demos_cmd  # noqa: E402
 from paperwrap.cli_cmds import il as _il_cmd  # noqa: E402
+from paperwrap.cli_cmds import rl as _rl_cmd  # noqa: E402
 
 app.add_typer(_demos_cmd.app, name="demos")
 app.add_typer(_il_cmd.app, name="il")
+app.add_typer(_rl_cmd.app, name="rl")
 
 
 def _cell_config(material: str, config: Path | None):
