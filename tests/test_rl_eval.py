@@ -82,10 +82,13 @@ def test_eval_json_has_the_issue_shape(policies):
     out = json.loads(res.output.strip().splitlines()[-1])
     assert set(out) == {"paper", "nominal", "initial", "trained", "best_fixed"}
     assert out["paper"] == "medium" and out["nominal"] == "scripted"
+    from paperwrap.envs import SUBTASKS_BY_PHASE
+
+    subtasks = SUBTASKS_BY_PHASE["CT2"]  # --runs is per subtask
     for name in ("initial", "trained", "best_fixed"):
-        assert set(out[name]["CT2"]) == KEYS and out[name]["CT2"]["runs"] == 1
+        assert set(out[name]["CT2"]) == KEYS and out[name]["CT2"]["runs"] == len(subtasks)
     full = json.loads((root / "eval" / "table_medium.json").read_text())
-    assert set(full["_details"]["per_subtask"]["trained"]["CT2"]) == {"CT2-1"}
+    assert set(full["_details"]["per_subtask"]["trained"]["CT2"]) == set(subtasks)
 
 
 def test_eval_refuses_a_policy_trained_on_another_cell(policies, tmp_path):
@@ -118,3 +121,19 @@ def test_eval_refuses_a_policy_trained_on_another_cell(policies, tmp_path):
         ],
     )
     assert res.exit_code == 2
+
+
+def test_best_fixed_keeps_the_force_gain_of_its_row(tmp_path):
+    def row(kf, f_r, success, tear):
+        return {
+            "subtask": "CT1-2", "paper": "medium", "f_r": f_r, "kp_scale": 0.75,
+            "offset_mm": 0.0, "kf": kf, "runs": 5, "success": success, "tear": tear,
+            "wrinkle": 0.0, "no_crease": 0.0, "not_reached": 1 - success - tear,
+        }  # fmt: skip
+
+    rows = [row(0.0, 6.25, 0.0, 0.2), row(-1.0, 6.25, 1.0, 0.0), row(-1.0, 12.5, 0.0, 0.2)]
+    sweep = tmp_path / "sweep.json"
+    sweep.write_text(json.dumps({"f_max": 25.0, "rows": rows}))
+    a, best = best_fixed_action("CT1", "medium", sweep, 5, 1)
+    assert best["kf"] == -1.0 and a[6:12] == [-1.0] * 6
+    assert a[12] == pytest.approx(2 * 6.25 / 25.0 - 1)

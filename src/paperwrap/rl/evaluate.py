@@ -128,23 +128,33 @@ def _checked(path: Path, allow_mismatch: bool) -> dict:
 
 
 def best_fixed_action(phase: str, paper: str, sweep_json: Path | None, runs: int, workers: int):
-    """(normalised constant action, the sweep row it came from)."""
+    """(normalised constant action, the sweep row it came from).
+
+    The sweep's subtask of the phase (FT-1, CT1-2 — the top-edge press, chained from the fold —
+    and CT2-1), aligned rows; the best row has the most successes, then the fewest tears and
+    wrinkles, then the smaller f_r. Its force gain (`kf`, a sweep axis) is kept with it.
+    """
     from paperwrap.config.env import EnvConfig
+    from paperwrap.envs.subtasks import DEFAULT_SUBTASK
     from paperwrap.experiments.sweep import KF_FIXED, KP_FIXED, run_sweep
 
-    sub = f"{phase}-1"
+    sub = DEFAULT_SUBTASK[{"FT": "fold", "CT1": "press", "CT2": "pinch"}[phase]]
     if sweep_json is not None:
         rows = [r for r in json.loads(Path(sweep_json).read_text())["rows"]]
     else:
         from dataclasses import asdict
 
-        rows = [asdict(r) for r in run_sweep([sub], [paper], 5, runs, [0.0], workers=workers)]
+        gains = [KF_FIXED] if phase == "CT2" else [-1.0, KF_FIXED]
+        rows = [
+            asdict(r)
+            for r in run_sweep([sub], [paper], 5, runs, [0.0], force_gains=gains, workers=workers)
+        ]
     rows = [r for r in rows if r["subtask"] == sub and r["paper"] == paper and r["offset_mm"] == 0]
     if not rows:
         raise FileNotFoundError(f"the sweep has no {sub} rows on {paper} paper: run it with them")
     best = max(rows, key=lambda r: (r["success"], -(r["tear"] + r["wrinkle"]), -r["f_r"]))
     a = np.zeros(13, np.float32)
-    a[6:12] = KF_FIXED
+    a[6:12] = best.get("kf", KF_FIXED)
     if phase == "CT2":
         a[:6] = 2.0 * best["kp_scale"] - 1.0
         a[12] = -1.0
