@@ -8,6 +8,7 @@ demonstrated via-point step per phase and the losses). The committed one is
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,6 +61,11 @@ class ILModel:
                 "is paperwrap/data/il)"
             )
         meta = json.loads((folder / "model.json").read_text())
+        # What a policy trained on these nets records (rl/hashing.py): the files' bytes.
+        digest = hashlib.sha256()
+        for f in files:
+            digest.update((folder / f).read_bytes())
+        meta = {**meta, "weights_sha256": digest.hexdigest()[:16]}
         phase = PhaseNet()
         phase.load_state_dict(load_file(folder / "phase.safetensors"))
         skills = {}

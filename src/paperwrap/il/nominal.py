@@ -28,6 +28,11 @@ class ILNominal:
         self.model = model
         self.phases: list[str] = []
 
+    @property
+    def weights_hash(self) -> str:
+        """Hash of the networks' files: a policy trained on them stores it (rl/hashing.py)."""
+        return str(self.model.meta.get("weights_sha256", "unknown"))
+
     def set_goal(self, goal_world: np.ndarray, box_pose: np.ndarray) -> None:
         """Start an episode towards a world goal pose (4×4) (the plan's subtasks use this)."""
         self.box_pose = np.asarray(box_pose, dtype=float)

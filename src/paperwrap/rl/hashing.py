@@ -34,15 +34,37 @@ def _il_hash(nominal: str) -> str:
     return "il (no hash exposed)"
 
 
+def _source_digest(package: str) -> str:
+    """The source files of a package: a change to the physics or env code changes the hash."""
+    from importlib import resources
+
+    h = hashlib.sha256()
+    root = resources.files(package)
+    for name in sorted(p.name for p in root.iterdir() if p.name.endswith(".py")):
+        h.update(name.encode())
+        h.update(root.joinpath(name).read_bytes())
+    return h.hexdigest()[:16]
+
+
 def config_hashes(paper: str, nominal: str, env_overrides: dict | None = None) -> dict[str, str]:
-    """{"physics", "env", "il"}: the cell for this paper, EnvConfig (without fixed dims), IL."""
+    """{"physics", "env", "il"}.
+
+    physics: the cell configuration for this paper, the calibration and the simulator's source
+    (paperwrap.sim); env: EnvConfig (without the fixed dims) and the source of paperwrap.envs and
+    paperwrap.control; il: the IL networks' file hash (or the nominal used instead).
+    """
+    from importlib import resources
+
     from paperwrap.config import CellConfig
     from paperwrap.config.env import EnvConfig
 
     cell = CellConfig().model_copy(update={"material": paper}).model_dump(mode="json")
+    calibration = resources.files("paperwrap.data").joinpath("calibration.json").read_text()
     env = EnvConfig(**(env_overrides or {})).model_dump(mode="json")
     env.pop("fixed_actions", None)  # the policy's own property, stored beside the hashes
-    return {"physics": _h(cell), "env": _h(env), "il": _il_hash(nominal)}
+    physics = [cell, calibration, _source_digest("paperwrap.sim")]
+    env_part = [env, _source_digest("paperwrap.envs"), _source_digest("paperwrap.control")]
+    return {"physics": _h(physics), "env": _h(env_part), "il": _il_hash(nominal)}
 
 
 def check_hashes(stored: dict[str, str], current: dict[str, str], what: str) -> None:

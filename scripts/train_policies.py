@@ -1,0 +1,109 @@
+"""Retrain every committed RL policy, in order, and write their READMEs.
+
+    python scripts/train_policies.py [--root runs/rl-committed] [--nominal il] [--scale 1.0]
+
+The seed's stages for each phase (1: no paper, 2: medium, 3: thin and thick), then the Table IV
+ablation variants, all with seed 0 and one Ray actor, with the reduced budgets below (the seed's
+are 50k/30k/30k, 40k/30k/30k and 20k: hours on two cores). Each policy, its learning curves and
+its force-tracking plot are copied to src/paperwrap/data/policies/ (ablation/ for Table IV), and
+each folder's README lists the exact command, the budget and the hashes the policy stored.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+DEST = REPO / "src" / "paperwrap" / "data" / "policies"
+# Reduced budgets [env steps]: stage 1, stage 2, stage 3 (each of thin and thick).
+STEPS = {"FT": (6000, 10000, 2000), "CT1": (4000, 8000, 2000), "CT2": (4000, 8000, 2000)}
+ABLATION_STEPS = 3000
+COMMON = ["--seed", "0", "--actors", "1", "--no-progress", "--json"]
+
+
+def _train(args: list[str]) -> dict:
+    cmd = [sys.executable, "-m", "paperwrap.cli", "rl", "train", *args]
+    print("+", " ".join(cmd[1:]), flush=True)
+    out = subprocess.run(cmd, cwd=REPO, check=True, capture_output=True, text=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _copy(run: Path, dest: Path) -> dict:
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in ("policy.pt", "learning_curves.png", "force_tracking.png"):
+        if (run / name).exists():
+            shutil.copy2(run / name, dest / name)
+    return json.loads((run / "config.json").read_text())
+
+
+def _row(name: str, options: list[str], steps: int, cfg: dict) -> str:
+    h = cfg.get("hashes", {})
+    hashes = " / ".join(str(h.get(k, "?")) for k in ("physics", "env", "il"))
+    opts = " ".join(options)
+    return f"| `{name}` | `{opts}` | {steps} | {cfg.get('nominal', '?')} | {hashes} |"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--root", type=Path, default=Path("runs/rl-committed"))
+    ap.add_argument("--nominal", default="il", help="il (the default), scripted or linear")
+    ap.add_argument("--scale", type=float, default=1.0, help="multiply every budget")
+    ap.add_argument("--phases", default="FT,CT1,CT2")
+    ap.add_argument("--skip-ablation", action="store_true")
+    a = ap.parse_args()
+    root = a.root
+    head = (
+        "| policy | options | steps | nominal | hashes (physics / env / il) |\n"
+        "|---|---|---|---|---|"
+    )
+    rows, abl_rows = [], []
+    for phase in a.phases.split(","):
+        s1, s2, s3 = (max(1, round(n * a.scale)) for n in STEPS[phase])
+        base = [*COMMON, "--root", str(root), "--nominal", a.nominal, "--phase", phase]
+        stages = ((1, s1, None), (2, s2, None), (3, s3, "thin"), (3, s3, "thick"))
+        for stage, steps, paper in stages:
+            opts = [*base, "--stage", str(stage), "--steps", str(steps)]
+            name = f"{phase}-stage{stage}" + (f"-{paper}" if paper else "")
+            if paper:
+                opts += ["--paper", paper]
+            summary = _train(opts)
+            run = Path(summary.get("run_dir", root / name))
+            rows.append(_row(name, opts, steps, _copy(run, DEST / name)))
+        if a.skip_ablation or phase == "CT2":
+            continue
+        stage1 = root / f"{phase}-stage1" / "policy.pt"
+        n = max(1, round(ABLATION_STEPS * a.scale))
+        for suffix, extra in (
+            ("", ["--nominal", a.nominal]),
+            ("-linear", ["--nominal", "linear"]),
+            ("-position-only", ["--nominal", a.nominal, "--position-only"]),
+        ):
+            name = f"{phase}-stage2{suffix}"
+            opts = [*COMMON, "--stage", "2", "--steps", str(n), "--phase", phase, *extra]
+            opts += ["--init-from", str(stage1), "--out", str(root / "ablation" / name)]
+            summary = _train(opts)
+            run = Path(summary.get("run_dir", root / "ablation" / name))
+            abl_rows.append(_row(name, opts, n, _copy(run, DEST / "ablation" / name)))
+    cmd = "`python -m paperwrap.cli rl train` followed by the options listed"
+    (DEST / "README.md").write_text(
+        "# Committed policies\n\nTrained by `python scripts/train_policies.py` (seed 0, one Ray "
+        f"actor, **reduced budgets**, see docs/rl.md): each is {cmd}, in this order. `rl eval` "
+        f"loads them from here by default.\n\n{head}\n" + "\n".join(rows) + "\n"
+    )
+    if abl_rows:
+        (DEST / "ablation").mkdir(parents=True, exist_ok=True)
+        (DEST / "ablation" / "README.md").write_text(
+            "# Committed ablation policies (Table IV)\n\nThe same budget of stage 2 on the medium "
+            "paper for each variant, all from the phase's stage-1 policy, trained by "
+            f"`python scripts/train_policies.py`: each is {cmd}. `rl eval --ablation` loads "
+            f"them from here by default.\n\n{head}\n" + "\n".join(abl_rows) + "\n"
+        )
+
+
+if __name__ == "__main__":
+    main()
