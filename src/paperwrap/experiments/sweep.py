@@ -16,6 +16,7 @@ between mostly succeeds.
 from __future__ import annotations
 
 import json
+import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -106,7 +107,9 @@ def run_sweep(
                             job = (subtask, paper, float(level), off / 1e3, seed + r, kp_axis, kf)
                             jobs.append(job)
                             keys.append((subtask, paper, float(level), off, float(kf)))
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    # Spawned workers: a caller may hold torch's thread pool, which a forked child can deadlock on.
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
         outcomes = list(
             tqdm(pool.map(_episode, jobs), total=len(jobs), desc="sweep", disable=not progress)
         )

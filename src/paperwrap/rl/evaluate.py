@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -112,8 +113,17 @@ def _run_jobs(jobs: list[tuple], workers: int) -> list[tuple[str, float]]:
 
     if workers <= 1:
         return [_episode(j) for j in tqdm(jobs, desc="eval", unit="run")]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    # Spawned, not forked: the parent holds torch's thread pool (the IL nets, the policies), and a
+    # forked child that touches torch again can deadlock on a lock copied mid-use.
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init) as pool:
         return list(tqdm(pool.map(_episode, jobs), total=len(jobs), desc="eval", unit="run"))
+
+
+def _worker_init() -> None:
+    import torch
+
+    torch.set_num_threads(1)  # one core per worker
 
 
 # ---------------------------------------------------------------------- policies
