@@ -54,6 +54,14 @@ def test_demo_writes_video_png_and_metrics(tmp_path):
     assert metrics["CT2-3"]["crease_formed"] is True
 
 
+def test_demo_runs_each_press_on_its_own_edge(tmp_path):
+    out = tmp_path / "demo"
+    result = runner.invoke(app, ["demo", "--out", str(out), "--subtasks", "CT1-1", "--json"])
+    assert result.exit_code == 0, result.output
+    metrics = json.loads(result.output.strip().splitlines()[-1])
+    assert metrics["CT1-1"]["press_edge"] == "bottom" and metrics["CT1-1"]["torn"] is False
+
+
 def test_demo_refuses_an_unknown_subtask(tmp_path):
     result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--subtasks", "CT1-9"])
     assert result.exit_code == 2

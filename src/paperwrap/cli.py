@@ -91,9 +91,14 @@ def demo(
     last_fold: dict[str, PaperCell] = {}  # per presented side: the press presses what it left
     for k, sid in enumerate(tqdm(ids, desc="subtasks", unit="subtask")):
         scene = subtask_scene(sid)
-        cell = PaperCell(cfg.model_copy(update={"presented": scene.presented}), scene.kind)
+        scene_cfg = cfg.model_copy(
+            update={"presented": scene.presented, "press_edge": scene.press_edge}
+        )
+        cell = PaperCell(scene_cfg, scene.kind)
         sheet = None
-        if chain and scene.kind == "press" and scene.presented in last_fold:
+        # Only the top-edge press shares the fold's mesh (sim/chain.py).
+        top_press = scene.kind == "press" and scene.press_edge == "top"
+        if chain and top_press and scene.presented in last_fold:
             sheet = last_fold[scene.presented].sheet_state(source="the demo's fold")
         res = run_scripted(
             cell, ScriptedParams(press_force=press_force), record_every=2, sheet=sheet, seed=k
@@ -104,6 +109,7 @@ def demo(
         summary[sid] = {
             "scene": scene.kind,
             "presented": scene.presented,
+            "press_edge": scene.press_edge if scene.kind == "press" else None,
             "torn": last.torn,
             "peak_tear_ratio": max(p.tear_ratio for p in res.paper),
             "crease_formed": crease,
