@@ -198,3 +198,19 @@ def test_a_one_step_tension_spike_is_not_a_tear(fold_cell):
     assert mon.torn, "two consecutive steps over the limit are a tear"
     mon.update_tear(ok)
     assert mon.torn, "a tear stays torn"
+
+
+def test_the_fold_angle_reads_a_short_end_flap():
+    """The end flap reaches only 15 mm over the top edge, inside the fold band: the angle is read
+    off its outermost triangles instead (before the fold: well short of the 90° fold)."""
+    from paperwrap.config import CellConfig
+
+    cfg = CellConfig(presented="end")
+    cell = PaperCell(cfg, "fold")
+    try:
+        assert cfg.flap_length - cfg.box.size[2] < cfg.sheet.fold_band
+        cell.reset(seed=0)
+        angle = cell.monitor.fold_angle(cell.data.flexvert_xpos)
+        assert 0.0 <= angle < np.pi / 4
+    finally:
+        cell.close()

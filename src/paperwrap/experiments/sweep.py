@@ -113,13 +113,12 @@ def run_sweep(
         outcomes = list(
             tqdm(pool.map(_episode, jobs), total=len(jobs), desc="sweep", disable=not progress)
         )
-    rows: dict[tuple, list[str]] = {}
-    stops: dict[tuple, int] = {}
-    for key, (outcome, force_stop) in zip(keys, outcomes, strict=True):
-        rows.setdefault(key, []).append(outcome)
-        stops[key] = stops.get(key, 0) + int(force_stop)
+    rows: dict[tuple, list[tuple[str, bool]]] = {}
+    for key, result in zip(keys, outcomes, strict=True):
+        rows.setdefault(key, []).append(result)
     out = []
-    for (subtask, paper, level, off, kf), outs in rows.items():
+    for (subtask, paper, level, off, kf), results in rows.items():
+        outs = [outcome for outcome, _ in results]
         n = len(outs)
         kp_axis = subtask_scene(subtask).kind == "pinch"
         out.append(
@@ -139,7 +138,7 @@ def run_sweep(
                 wrinkle=outs.count("wrinkle") / n,
                 no_crease=outs.count("no_crease") / n,
                 not_reached=outs.count("not_reached") / n,
-                force_stop=stops[(subtask, paper, level, off, kf)] / n,
+                force_stop=sum(stop for _, stop in results) / n,
             )
         )
     return out
@@ -204,16 +203,12 @@ class PremiseBand:
 def premise_bands(rows: list[SweepRow]) -> list[PremiseBand]:
     """One verdict per force series (FT and CT1 rows with offset 0)."""
     out = []
-    series = sorted(
-        {(r.subtask, r.paper, r.kf) for r in rows if r.offset_mm == 0.0}
-        - {(r.subtask, r.paper, r.kf) for r in rows if r.subtask.startswith("CT2")}
-    )
-    for subtask, paper, kf in series:
+    aligned = [r for r in rows if r.offset_mm == 0.0 and not r.subtask.startswith("CT2")]
+    for subtask, paper, kf in sorted({(r.subtask, r.paper, r.kf) for r in aligned}):
         sel = sorted(
-            (r for r in rows if (r.subtask, r.paper, r.kf) == (subtask, paper, kf)),
+            (r for r in aligned if (r.subtask, r.paper, r.kf) == (subtask, paper, kf)),
             key=lambda r: r.f_r,
         )
-        sel = [r for r in sel if r.offset_mm == 0.0]
         if len(sel) < 3:
             continue
         low, high, middle = sel[0], sel[-1], sel[1:-1]

@@ -145,10 +145,10 @@ def best_fixed_action(phase: str, paper: str, sweep_json: Path | None, runs: int
     wrinkles, then the smaller f_r. Its force gain (`kf`, a sweep axis) is kept with it.
     """
     from paperwrap.config.env import EnvConfig
-    from paperwrap.envs.subtasks import DEFAULT_SUBTASK
+    from paperwrap.envs import DEFAULT_SUBTASK, KIND_PHASE
     from paperwrap.experiments.sweep import KF_FIXED, KP_FIXED, run_sweep
 
-    sub = DEFAULT_SUBTASK[{"FT": "fold", "CT1": "press", "CT2": "pinch"}[phase]]
+    sub = next(DEFAULT_SUBTASK[k] for k, p in KIND_PHASE.items() if p.name == phase)
     if sweep_json is not None:
         rows = [r for r in json.loads(Path(sweep_json).read_text())["rows"]]
     else:
