@@ -68,7 +68,7 @@ def test_quaternions_round_trip():
 def test_human_demo_follows_the_reference():
     cfg = cell_config_for_box(DEFAULT_BOX)
     refs = {r.subtask: r for r in reference_paths(cfg)}
-    assert len(refs) == 19  # 16 plan subtasks + 3 scenes
+    assert len(refs) == 22  # 16 plan subtasks + 6 scene variants
     ref = refs["FT-1"]
     rng = np.random.default_rng(0)
     a, b = humanize(ref, rng), humanize(ref, rng)
@@ -79,6 +79,35 @@ def test_human_demo_follows_the_reference():
     speed = np.linalg.norm(np.diff(a[:, :3], axis=0), axis=1) * HumanParams().fps
     assert speed.max() < 0.3  # m/s: a calm hand
     assert speed[:3].mean() < speed.max() / 2  # minimum jerk: starts slowly
+
+
+def test_scene_paths_are_the_environments_nominal_paths():
+    """Every env scene variant is demonstrated, on the path the environment's scene runs."""
+    from types import SimpleNamespace
+
+    from paperwrap.envs.subtasks import SUBTASK_SCENES
+    from paperwrap.sim.scripted import nominal_path
+
+    cfg = cell_config_for_box(DEFAULT_BOX)
+    refs = {r.subtask: r for r in reference_paths(cfg) if r.subtask.startswith("scene")}
+    assert set(refs) == {
+        "scene-fold",
+        "scene-fold-end",
+        "scene-press",
+        "scene-press-bottom",
+        "scene-press-vertical",
+        "scene-pinch",
+    }
+    scene = SUBTASK_SCENES["CT1-1"]
+    var = cfg.model_copy(update={"presented": scene.presented, "press_edge": scene.press_edge})
+    path = nominal_path(SimpleNamespace(cfg=var, kind="press"))
+    bp = path.box_pose
+    goal_box = (path.goal - bp[:3, 3]) @ bp[:3, :3]
+    ref = refs["scene-press-bottom"]
+    assert np.allclose(ref.points[-1], goal_box, atol=1e-9)
+    assert ref.press_edge == "bottom" and refs["scene-fold-end"].presented == "end"
+    # The bottom-edge press runs lower than the top one: a different path, not a copy.
+    assert ref.points[-1][2] < refs["scene-press"].points[-1][2] - 0.02
 
 
 def test_synthesize_runs_demos_in_the_cell():

@@ -355,3 +355,44 @@ def test_no_randomization_keeps_the_configured_cell():
         assert env.cell is cell and info["randomization"]["young_scale"] == 1.0
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("subtask", ["CT1-1", "CT1-2"])
+def test_press_starts_touching_the_sheet(subtask):
+    """The press episode starts at touch (reset lowers the tool), and the path has no descent."""
+    from paperwrap.sim.scene import press_frame
+    from paperwrap.sim.scripted import TOUCH_FORCE, press_normal_force
+
+    env = PaperWrapEnv(subtask=subtask)
+    try:
+        env.reset(seed=3)
+        cell = env.cell
+        n = cell.cfg.scene_box.rotation @ press_frame(cell.cfg).normal
+        assert press_normal_force(cell) > 0.5 * TOUCH_FORCE  # pressing, not hovering
+        start = env.path.position(0.0)
+        # where the tool touched (the start noise moves it a few mm along the edge)
+        assert np.linalg.norm(start - cell.tcp_pose()[:3, 3]) < 0.006
+        # The slide alone: the via-points move along the edge, not down onto the face.
+        d = env.path.goal - start
+        assert abs(d @ n) < 0.003 < abs(d @ cell.cfg.scene_box.rotation[:, 0])
+        assert env.path.duration == pytest.approx(4.0, abs=0.2)
+    finally:
+        env.close()
+
+
+def test_press_touch_down_stops_in_free_air_below_the_face():
+    """Without a sheet to touch, the touch-down gives up 2 mm below the nominal face height."""
+    from paperwrap.sim import PaperCell
+    from paperwrap.sim.scripted import _press_geometry, press_touch_down
+
+    env = PaperWrapEnv(subtask="CT1-2")
+    cell = PaperCell(env.cell_cfg, "press", paper=False)
+    try:
+        cell.reset(seed=0)
+        f = press_touch_down(cell)
+        frame, _x0, _x1, z_face, _zs = _press_geometry(cell)
+        c = frame.to_canonical(cell.cfg.scene_box.to_local(cell.tcp_pose()[:3, 3]))
+        assert c[2] < z_face and f < 5.0
+    finally:
+        cell.close()
+        env.close()

@@ -73,7 +73,9 @@ class RandomizationConfig(_Strict):
 class EnvConfig(_Strict):
     """One environment: which subtask kind, how long, which ranges, which reward."""
 
-    max_steps: int = Field(default=160, ge=10, le=5000)  # 8 s at 20 Hz
+    # 20 s at 20 Hz: the seed plots FT-1 force tracking past step 360 of an episode, and the IL
+    # nominal moves at the demonstrations' human pace (slower than the scripted expert).
+    max_steps: int = Field(default=400, ge=10, le=5000)
     # "chained": start from the sheet the scripted predecessor leaves (CT1 presses the flap FT
     # folded); "scene": the scene's own start layout.
     start: Literal["chained", "scene"] = "chained"

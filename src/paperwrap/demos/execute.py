@@ -144,7 +144,12 @@ def run_check(
         if cell.torn:
             return False, f"torn:paper-{scene}"
         return True, f"paper:{scene}"
-    cell = PaperCell(subtask_cell_config(cfg, ref.turntable_yaw), ref.kind, paper=False)
+    robot_cfg = subtask_cell_config(cfg, ref.turntable_yaw)
+    if ref.subtask.startswith("scene"):  # the scene's box as the environment presents it
+        robot_cfg = robot_cfg.model_copy(
+            update={"presented": ref.presented, "press_edge": ref.press_edge}
+        )
+    cell = PaperCell(robot_cfg, ref.kind, paper=False)
     q0 = cell.ik(world[0], cell.start_q() if ref.subtask.startswith("scene") else None)
     if q0 is None:
         from paperwrap.task import HOME_Q

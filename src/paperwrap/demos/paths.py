@@ -1,11 +1,13 @@
 """Reference paths a demonstrator follows: the wrap plan's 16 subtasks and the env scenes.
 
 Each is a box-frame polyline (start → path → goal) with the tool orientation held along it.
-Besides the plan's subtasks, the three simulated scenes' own nominal paths (paperwrap.sim.
-scripted.nominal_path: the fold, the top-face press and the ridge pinch, ids ``scene-fold``,
-``scene-press``, ``scene-pinch``) are demonstrated too, so that the IL networks give usable
-via-points in the environments, whose scenes differ from the plan in detail (the ridge pinch
-is not one of the plan's ear pinches).
+Besides the plan's subtasks, the simulated scenes' own nominal paths (paperwrap.sim.scripted.
+nominal_path, one per scene variant of paperwrap.envs.subtasks: the fold on a long side and on
+an end, the press along the top, the bottom and a vertical edge, the ridge pinch; ids
+``scene-fold``, ``scene-fold-end``, ``scene-press``, ``scene-press-bottom``,
+``scene-press-vertical``, ``scene-pinch``) are demonstrated too, so that the IL networks give
+usable via-points in the environments, whose scenes differ from the plan in detail (the ridge
+pinch is not one of the plan's ear pinches; the bottom-edge press runs 3 mm higher).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ __all__ = [
     "ReferencePath",
     "cell_config_for_box",
     "reference_paths",
+    "scene_variants",
     "subtask_cell_config",
 ]
 
@@ -44,6 +47,9 @@ class ReferencePath:
     rotation: NDArray[np.float64]  # (3, 3) tool orientation in the box frame
     box_pose: NDArray[np.float64]  # (4, 4) world pose of the box frame during the motion
     turntable_yaw: float
+    # The scene variant a ``scene-*`` path belongs to (CellConfig.presented / press_edge).
+    presented: str = "long_side"
+    press_edge: str = "top"
 
 
 def cell_config_for_box(
@@ -91,20 +97,40 @@ def reference_paths(cfg: CellConfig, scenes: bool = True) -> list[ReferencePath]
             )
         )
     if scenes:
-        for kind, phase in SCENE_PHASE.items():
+        for sid, scene in scene_variants().items():
+            var = cfg.model_copy(
+                update={"presented": scene.presented, "press_edge": scene.press_edge}
+            )
             # nominal_path only reads cfg and kind: no MuJoCo model is compiled.
-            path = nominal_path(SimpleNamespace(cfg=cfg, kind=kind))
+            path = nominal_path(SimpleNamespace(cfg=var, kind=scene.kind))
             bp = path.box_pose
             pts = np.array([(p - bp[:3, 3]) @ bp[:3, :3] for _, p in path.waypoints])
             out.append(
                 ReferencePath(
-                    f"scene-{kind}",
-                    phase,
-                    kind,
+                    sid,
+                    SCENE_PHASE[scene.kind],
+                    scene.kind,
                     _dedupe(pts),
                     bp[:3, :3].T @ path.orientation,
                     bp.copy(),
                     0.0,
+                    scene.presented,
+                    scene.press_edge,
                 )
             )
+    return out
+
+
+def scene_variants() -> dict:
+    """The environments' distinct scenes by demo id: ``scene-<kind>[-end|-bottom|-vertical]``."""
+    from paperwrap.envs.subtasks import SUBTASK_SCENES
+
+    out = {}
+    for scene in SUBTASK_SCENES.values():
+        suffix = ""
+        if scene.kind == "press" and scene.press_edge != "top":
+            suffix = f"-{scene.press_edge}"
+        elif scene.presented == "end":
+            suffix = "-end"
+        out.setdefault(f"scene-{scene.kind}{suffix}", scene)
     return out

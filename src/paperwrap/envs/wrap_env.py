@@ -43,7 +43,13 @@ from paperwrap.kinematics.ur3e import rotation_error
 from paperwrap.sim import TOOL, PaperCell, PhysicsBlowUp, tool_down_pose
 from paperwrap.sim.builder import FINGER_STROKE
 from paperwrap.sim.chain import chained_sheet
-from paperwrap.sim.scripted import ScriptedParams, min_jerk, nominal_path, pinch_preamble
+from paperwrap.sim.scripted import (
+    ScriptedParams,
+    min_jerk,
+    nominal_path,
+    pinch_preamble,
+    press_touch_down,
+)
 
 __all__ = ["KIND_PHASE", "OBS_DIM", "PaperWrapEnv"]
 
@@ -167,12 +173,17 @@ class PaperWrapEnv(gym.Env):
                 self._move_to(q, 0.3)
         if self.kind == "pinch":
             pinch_preamble(cell, opening=0.0)
+        elif self.kind == "press" and cell.has_paper:
+            # The press starts at touch, as the fold starts holding the edge: an approach
+            # through free air under force control only winds the force loop up.
+            press_touch_down(cell)
         self.path = nominal_path(
             cell,
             ScriptedParams(
                 lateral_offset=self.cfg.nominal_lateral_offset,
                 reach_offset=self.cfg.nominal_reach_offset,
             ),
+            start=cell.tcp_pose()[:3, 3] if self.kind == "press" else None,
         )
         self.path = dataclasses.replace(self.path, subtask=self.subtask)
         self.nominal.reset(self.path, self.cell_cfg.physics.policy_dt, self.cfg.n_il)

@@ -23,7 +23,9 @@ __all__ = [
     "ScriptedParams",
     "ScriptedResult",
     "min_jerk",
+    "press_normal_force",
     "press_tool",
+    "press_touch_down",
     "run_scripted",
     "start_pose",
 ]
@@ -32,6 +34,12 @@ __all__ = [
 PRESS_APPROACH_SPEED = 0.005  # m/s: contact is approached slowly (a fast one spikes the force)
 PRESS_ADMITTANCE_SPEED = 0.001  # m/s near the target force
 PRESS_EDGE_OFFSET = 0.012  # m from the top edge: the 17 mm-wide closed pads clear the corner
+# Touch-down of the press reset: free-air speed until this far above the face, where the sheet
+# lies on the box (a bulge above it gives way), then the approach speed; contact is declared at
+# TOUCH_FORCE, 5 σ of the filtered F/T noise (0.5 N per sample at 100 Hz through a 10 Hz filter).
+PRESS_FREE_AIR_SPEED = 0.015  # m/s
+PRESS_SLOW_ZONE = 0.005  # m above the face
+TOUCH_FORCE = 1.0  # N
 
 
 def min_jerk(s: float) -> float:
@@ -71,6 +79,16 @@ def press_tool(cell) -> np.ndarray:
     if frame.edge == "top":
         return TOOL_DOWN.copy()
     return tool_tilted(cell.cfg.scene_box.rotation @ frame.normal)
+
+
+def press_normal_force(cell) -> float:
+    """The press force into the face [N] off the wrist reading: along the tool axis where the
+    tool is the face's normal (the top face), else the world reading projected on the normal."""
+    frame = press_frame(cell.cfg)
+    if frame.edge == "top":
+        return float(cell.wrench()[2])
+    n_world = cell.cfg.scene_box.rotation @ frame.normal
+    return float(-n_world @ cell.wrench_world())
 
 
 def _press_geometry(cell) -> tuple:
@@ -182,8 +200,6 @@ def run_scripted(
     elif cell.kind == "press":
         frame, x0, x1, _z_face, _z_start = _press_geometry(cell)
         c_start = frame.to_canonical(p_start_local)
-        n_world = cell.cfg.scene_box.rotation @ frame.normal
-        top_press = frame.edge == "top"
         t_down, t_slide = 5.0, 4.0
         duration = t_down + t_slide + 1.0
 
@@ -253,10 +269,7 @@ def run_scripted(
             cell.command_gripper(grip)
             cell.step(1)
             if cell.kind == "press":
-                # The press force: along the tool axis where the tool is the face's normal (the
-                # top face), else the world reading projected on the face normal.
-                f_n = cell.wrench()[2] if top_press else float(-n_world @ cell.wrench_world())
-                state["f_n"] = f_n
+                state["f_n"] = press_normal_force(cell)
         _record(cell, res, k, record_every, on_policy_step)
     if prm.release:
         if cell.kind == "fold":
@@ -319,12 +332,19 @@ class NominalPath:
         return self.waypoints[-1][1].copy()
 
 
-def nominal_path(cell, params: ScriptedParams | None = None, n: int = 60) -> NominalPath:
+def nominal_path(
+    cell,
+    params: ScriptedParams | None = None,
+    n: int = 60,
+    start: np.ndarray | None = None,
+) -> NominalPath:
     """The contact phase of the scene's scripted motion as a time-parametrised TCP path.
 
     fold: the lift and the swing over the top edge; press: descend onto the face 12 mm in from
     the edge and slide along it; pinch: slide along the ridge with the fingers shut (the
     approach and the closing of the fingers belong to the reset).
+    ``start``: the world TCP position the press starts from when it is not the scene's start
+    pose (after `press_touch_down` the tool is on the face and the descent shrinks with it).
     """
     prm = params or ScriptedParams()
     _L, W, H = cell.cfg.scene_box.size
@@ -335,14 +355,18 @@ def nominal_path(cell, params: ScriptedParams | None = None, n: int = 60) -> Nom
         def local(t: float) -> np.ndarray:
             return _arc_interp(pts, t)
     elif cell.kind == "press":
-        frame, x0, x1, z_face, _z_start = _press_geometry(cell)
-        c0 = frame.to_canonical(cell.cfg.scene_box.to_local(start_pose(cell)[:3, 3]))
-        t_down, t_slide = 1.5, 4.0
+        frame, x0, x1, z_face, z_start = _press_geometry(cell)
+        p0 = start_pose(cell)[:3, 3] if start is None else np.asarray(start, dtype=float)
+        c0 = frame.to_canonical(cell.cfg.scene_box.to_local(p0))
+        # 1.5 s from the scene's start height; less from lower down, none from the face.
+        drop = max(c0[2] - z_face, 0.0) / max(z_start - z_face, 1e-6)
+        t_down, t_slide = 1.5 * min(drop, 1.0), 4.0
         duration = t_down + t_slide
 
         def local(t: float) -> np.ndarray:
             c = c0.copy()
-            c[2] = c0[2] + (z_face - c0[2]) * min_jerk(t / t_down)
+            if t_down > 0:
+                c[2] = c0[2] + (z_face - c0[2]) * min_jerk(t / t_down)
             c[0] = x0 + (x1 - x0) * min_jerk((t - t_down) / t_slide)
             return frame.to_box(c)
     else:
@@ -392,3 +416,33 @@ def pinch_preamble(cell, opening: float = 0.0) -> None:
             cell.command_joints(q)
         cell.command_gripper(grip)
         cell.step(1)
+
+
+def press_touch_down(cell, touch_force: float = TOUCH_FORCE) -> float:
+    """Lower the press tool onto the sheet until it touches (press reset); returns the force.
+
+    The contact phase of a press starts at touch, as the fold's starts with the edge in the
+    fingers: the tool moves along the face normal (its orientation held), fast in free air and
+    slowly over the last PRESS_SLOW_ZONE, and stops when the wrist reads ``touch_force`` into
+    the face, or 2 mm below the nominal face height if it never does.
+    """
+    frame, _x0, _x1, z_face, _z_start = _press_geometry(cell)
+    box = cell.cfg.scene_box
+    dt = cell.cfg.physics.timestep
+    T = cell.tcp_pose()
+    c = frame.to_canonical(box.to_local(T[:3, 3]))
+    q = cell.arm_q()
+    f_n = 0.0
+    for _ in range(round(6.0 / dt)):  # at most 6 s
+        f_n = press_normal_force(cell)
+        if f_n >= touch_force or c[2] <= z_face - 0.002:
+            break
+        speed = PRESS_FREE_AIR_SPEED if c[2] > z_face + PRESS_SLOW_ZONE else PRESS_APPROACH_SPEED
+        c[2] -= speed * dt
+        T[:3, 3] = box.to_world(frame.to_box(c))
+        q_new = cell.ik(T, q)
+        if q_new is not None:
+            q = q_new
+            cell.command_joints(q)
+        cell.step(1)
+    return f_n
