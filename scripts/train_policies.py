@@ -20,9 +20,10 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 DEST = REPO / "src" / "paperwrap" / "data" / "policies"
-# Reduced budgets [env steps]: stage 1, stage 2, stage 3 (each of thin and thick).
-STEPS = {"FT": (6000, 10000, 2000), "CT1": (4000, 8000, 2000), "CT2": (4000, 8000, 2000)}
-ABLATION_STEPS = 3000
+# Reduced budgets [env steps]: stage 1, stage 2, stage 3 (each of thin and thick). Stage 2 is
+# what Table I measures, so it gets most of the time; CT2 starts near its best from stage 1.
+STEPS = {"FT": (9000, 30000, 3000), "CT1": (6000, 24000, 3000), "CT2": (6000, 12000, 3000)}
+ABLATION_STEPS = 4500
 COMMON = ["--seed", "0", "--actors", "1", "--no-progress", "--json"]
 
 

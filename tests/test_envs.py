@@ -396,3 +396,35 @@ def test_press_touch_down_stops_in_free_air_below_the_face():
     finally:
         cell.close()
         env.close()
+
+
+def test_vertical_press_held_end_slides_along_the_face_only():
+    """CT1-5's held end is the sheet beyond the patch: it follows the sheet away from the edge
+    (so pressing the bulge flat does not buckle it) and stays put across that direction."""
+    from paperwrap.sim.builder import _hold_rail_axis
+    from paperwrap.sim.scene import press_frame
+
+    env = PaperWrapEnv(subtask="CT1-5", config={"max_steps": 60})
+    try:
+        env.reset(seed=4)
+        cell = env.cell
+        rail = _hold_rail_axis(cell.cfg, "press")
+        away = cell.cfg.scene_box.rotation @ press_frame(cell.cfg).R[:, 1]
+        assert rail == int(np.argmax(np.abs(away)))
+        held = np.flatnonzero(cell.cm.patch.held)
+        start = cell.cm.patch.positions[held]  # the layout, before the touch-down
+        a = np.zeros(13, dtype=np.float32)
+        a[12] = -0.5
+        done = False
+        while not done:
+            _, _, term, trunc, info = env.step(a)
+            done = term or trunc
+        moved = cell.data.flexvert_xpos[held] - start
+        across = np.delete(moved, rail, axis=1)
+        assert np.abs(across).max() < 5e-4  # held across the rail
+        assert np.abs(moved[:, rail]).max() > 1e-3  # the laid-flat bulge pushed it along
+        assert info["outcome"] != "wrinkle"
+    finally:
+        env.close()
+    # Top- and bottom-edge presses keep the fixed hold.
+    assert _hold_rail_axis(PaperWrapEnv(subtask="CT1-1").cell_cfg, "press") is None

@@ -319,6 +319,21 @@ def _add_paper(spec: mujoco.MjSpec, cfg: CellConfig, patch: PatchGeometry) -> li
     return names
 
 
+def _hold_rail_axis(cfg: CellConfig, kind: str) -> int | None:
+    """World axis (0–2) along which a vertical-edge press's held end may slide, else None.
+
+    On the end face the direction away from the vertical edge is horizontal, so gravity does
+    not pull the held end along it; the vertices' slides are world-aligned, so the free one is
+    the world axis closest to that direction.
+    """
+    if kind != "press" or cfg.press_edge != "vertical":
+        return None
+    from paperwrap.sim.scene import press_frame
+
+    away = cfg.scene_box.rotation @ press_frame(cfg).R[:, 1]
+    return int(np.argmax(np.abs(away)))
+
+
 def calibrated_bend_yield(cfg: CellConfig) -> float:
     """MuJoCo's bending yield value for this material and mesh (see sim/calibration.py)."""
     from paperwrap.sim.calibration import load_calibration
@@ -367,7 +382,26 @@ def build_cell(cfg: CellConfig, kind: str, *, with_paper: bool = True) -> CellMo
         # at 7 N). A direct stiffness (negative solref) makes the pinch rigid.
         eq.solimp = [0.9999, 0.9999, 0.001, 0.5, 2]
         eq_names.append(f"grasp{j}")
+    rail = _hold_rail_axis(cfg, kind)
     for i in np.flatnonzero(patch.held):
+        if rail is not None:
+            # The held end may slide along face B, away from the edge: the sheet beyond the
+            # patch moves with it when the press lays the bulge flat (otherwise the bulge's
+            # extra length has nowhere to go but into a buckle). Held across that direction.
+            d = patch.positions[i] - patch.flat_positions[i]
+            for k in range(3):
+                if k == rail:
+                    continue
+                eq = spec.add_equality(
+                    type=mujoco.mjtEq.mjEQ_JOINT,
+                    name=f"hold{i}_{'xyz'[k]}",
+                    name1=f"pv{i}_{'xyz'[k]}",
+                    objtype=mujoco.mjtObj.mjOBJ_JOINT,
+                )
+                eq.data[0] = float(d[k])
+                eq.solref = [-GRASP_STIFFNESS, -GRASP_DAMPING]
+                eq.solimp = [0.9999, 0.9999, 0.001, 0.5, 2]
+            continue
         eq = spec.add_equality(
             type=mujoco.mjtEq.mjEQ_CONNECT,
             name=f"hold{i}",
@@ -382,7 +416,7 @@ def build_cell(cfg: CellConfig, kind: str, *, with_paper: bool = True) -> CellMo
         eq.solimp = [0.9999, 0.9999, 0.001, 0.5, 2]
     model = spec.compile()
     # Held vertices: anchored at their start position in the world, not at the flat layout.
-    for i in np.flatnonzero(patch.held):
+    for i in np.flatnonzero(patch.held if rail is None else []):
         eid = model.equality(f"hold{i}").id
         model.eq_data[eid, 0:3] = 0.0
         model.eq_data[eid, 3:6] = patch.positions[i]
