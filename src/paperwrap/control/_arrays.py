@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["FloatArray", "as_array", "as_finite", "as_positive_scalar"]
+__all__ = ["FloatArray", "as_array", "as_finite", "as_positive_scalar", "cross3"]
 
 FloatArray = NDArray[np.float64]
 
@@ -38,7 +38,7 @@ def as_finite(x: ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:
         ValueError: on a wrong shape, a non-numeric value, or NaN/inf.
     """
     arr = as_array(x, shape, name)
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():  # the method: np.all() costs µs of dispatch per call
         raise ValueError(f"{name} contains NaN or inf: {arr!r}")
     return arr
 
@@ -53,3 +53,11 @@ def as_positive_scalar(x: float, name: str) -> float:
     if v <= 0.0:
         raise ValueError(f"{name} must be > 0, got {v}")
     return v
+
+
+def cross3(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Cross product of two 3-vectors (np.cross spends ~20 µs on axis handling per call, and
+    the control loop calls it at the physics rate)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )

@@ -40,10 +40,11 @@ previous policy step) or raise ``collinear_tol``, and CT1 should use its face no
 
 from __future__ import annotations
 
-import numpy as np
+import math
+
 from numpy.typing import ArrayLike
 
-from paperwrap.control._arrays import FloatArray, as_finite
+from paperwrap.control._arrays import FloatArray, as_finite, cross3
 
 __all__ = [
     "COLLINEAR_TOL",
@@ -62,7 +63,7 @@ _FALLBACK_MIN_NORM = 1e-12
 
 def _unit_fallback(fallback: ArrayLike) -> FloatArray:
     fb = as_finite(fallback, (3,), "fallback")
-    n = float(np.linalg.norm(fb))
+    n = math.sqrt(float(fb @ fb))
     if n < _FALLBACK_MIN_NORM:
         raise ValueError(f"fallback must be a non-zero direction, got {fb!r}")
     return fb / n
@@ -105,21 +106,21 @@ def desired_force_direction(
         raise ValueError("motion_tol and collinear_tol must be >= 0")
 
     step = pc - pp
-    step_len = float(np.linalg.norm(step))
+    step_len = math.sqrt(float(step @ step))
     chord = pc - pi
-    chord_len = float(np.linalg.norm(chord))
+    chord_len = math.sqrt(float(chord @ chord))
     if step_len <= motion_tol or chord_len <= motion_tol:
         return fb  # standing still (P undefined) or back at the start (Q undefined)
     n_p = step / step_len
     # (p_curr - p_init) x (p_prev - p_init) = -(chord x step): same plane normal, and the
     # normalised chord x n_P measures collinearity independent of lengths.
-    c = np.cross(chord / chord_len, n_p)
-    sin_angle = float(np.linalg.norm(c))
+    c = cross3(chord / chord_len, n_p)
+    sin_angle = math.sqrt(float(c @ c))
     if sin_angle <= collinear_tol:
         return fb  # a straight stroke: Q undefined
     n_q = -c / sin_angle
-    d = np.cross(n_q, n_p)  # n_Q is perpendicular to n_P, so |d| = 1 up to round-off
-    d /= np.linalg.norm(d)
+    d = cross3(n_q, n_p)  # n_Q is perpendicular to n_P, so |d| = 1 up to round-off
+    d /= math.sqrt(float(d @ d))
     if float(d @ fb) < 0.0:
         d = -d
     return d

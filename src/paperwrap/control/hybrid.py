@@ -108,7 +108,7 @@ class HybridGains:
     def __post_init__(self) -> None:
         for name in ("kp_pos", "kp_force"):
             arr = as_finite(getattr(self, name), (6,), name)
-            if np.any(arr < 0.0):
+            if (arr < 0.0).any():
                 raise ValueError(f"{name} must be >= 0, got {arr!r}")
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)

@@ -69,18 +69,19 @@ _ALL_FLAGS = int(np.bitwise_or.reduce([int(f) for f in SAFETY_FLAGS]))
 
 
 def _finite(*arrays: FloatArray | None) -> bool:
-    return all(a is not None and bool(np.all(np.isfinite(a))) for a in arrays)
+    # ndarray methods, not np.all/np.any: these run ~40 times per physics step.
+    return all(a is not None and bool(np.isfinite(a).all()) for a in arrays)
 
 
 def _check_speed_limits(speed_limits: ArrayLike) -> FloatArray:
     lim = as_finite(speed_limits, (6,), "speed_limits")
-    if np.any(lim <= 0.0):
+    if (lim <= 0.0).any():
         raise ValueError(f"speed_limits must be > 0, got {lim!r}")
     return lim
 
 
 def _check_bounds(wb: FloatArray) -> None:
-    if _finite(wb) and np.any(wb[0] > wb[1]):
+    if _finite(wb) and (wb[0] > wb[1]).any():
         raise ValueError(f"workspace_bounds lower row exceeds upper row: {wb!r}")
 
 
@@ -96,7 +97,7 @@ def _force_code(fn: FloatArray, fm: FloatArray) -> SafetyCode:
 
 
 def _workspace_code(p: FloatArray, wb: FloatArray) -> SafetyCode:
-    if _finite(p, wb) and (np.any(p < wb[0]) or np.any(p > wb[1])):
+    if _finite(p, wb) and ((p < wb[0]).any() or (p > wb[1]).any()):
         return SafetyCode.WORKSPACE
     return SafetyCode.OK
 
@@ -146,7 +147,7 @@ def check_command(
         code |= SafetyCode.NONFINITE
     if qt is None:
         code |= SafetyCode.IK_FAILED
-    elif _finite(qc, qt, dt_a) and np.any(np.abs(qt - qc) > lim * float(dt_a)):
+    elif _finite(qc, qt, dt_a) and (np.abs(qt - qc) > lim * float(dt_a)).any():
         code |= SafetyCode.JOINT_SPEED
     code |= _force_code(fn, fm)
     code |= _workspace_code(p, wb)

@@ -29,8 +29,8 @@ class TrainConfig:
     seed: int = 0
     n_il: int = 5  # must equal EnvConfig.n_il (the environments' via-point refresh)
     samples_per_demo: int = 96
-    steps_phase: int = 3000
-    steps_skill: int = 4000
+    steps_phase: int = 8000
+    steps_skill: int = 10000
     batch: int = 512
     lr: float = 1e-3
     # "ce" (default): cross-entropy on the phase logits; "mse": the seed's MSE of the softmax

@@ -121,7 +121,7 @@ class PaperCell:
 
     # ------------------------------------------------------------------ commands
     def command_joints(self, q: np.ndarray) -> None:
-        if not np.all(np.isfinite(q)):
+        if not np.isfinite(q).all():
             raise ValueError(f"joint command must be finite, got {q}")
         self.data.ctrl[self.cm.arm_act] = q
 
@@ -266,7 +266,7 @@ class PaperCell:
         mujoco.mj_step(self.model, self.data)
         d = self.data
         bad = [w for w in _BAD_WARNINGS if d.warning[w].number > 0]
-        if bad or not np.all(np.isfinite(d.qpos)) or np.max(np.abs(d.qvel)) > _MAX_SPEED:
+        if bad or not np.isfinite(d.qpos).all() or np.abs(d.qvel).max() > _MAX_SPEED:
             names = ", ".join(mujoco.mjtWarning(w).name for w in bad) or "runaway state"
             raise PhysicsBlowUp(
                 f"physics diverged at step {self.steps} (t = {d.time:.3f} s): {names}; "
@@ -317,10 +317,12 @@ class PaperCell:
         t = d.sensordata[cm.ft_torque_adr : cm.ft_torque_adr + 3].copy()
         R = d.site_xmat[cm.ft_site].reshape(3, 3)
         # The sensor carries the hand subtree: at rest it reads the weight pulling down.
-        weight = np.array([0.0, 0.0, -9.81 * cm.hand_subtree_mass])
+        w = -9.81 * cm.hand_subtree_mass
+        weight = np.array([0.0, 0.0, w])
         com = d.subtree_com[cm.hand_body] - d.site_xpos[cm.ft_site]
         f -= -(R.T @ weight)
-        t -= -(R.T @ np.cross(com, weight))
+        # com × weight for a weight along z (np.cross costs ~20 µs a call at the physics rate).
+        t -= -(R.T @ np.array([com[1] * w, -com[0] * w, 0.0]))
         return np.concatenate([f, t])
 
     def wrench(self) -> np.ndarray:
