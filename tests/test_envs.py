@@ -121,6 +121,18 @@ def test_reward_terms_and_penalties():
     fast = step_reward(cfg, **{**base, "success": True, "steps_left": 50})
     slow = step_reward(cfg, **{**base, "success": True, "steps_left": 5})
     assert fast > slow > best
+    # Finishing is never worth less than hovering at the goal with the best step reward until
+    # the episode is cut off: the success bonus pays at least that for every unused step.
+    n = cfg.max_steps
+    for k in (1, n // 3, n - 1):
+        finish = best * (k - 1) + step_reward(cfg, **{**base, "success": True, "steps_left": n - k})
+        assert finish > best * n
+    # An explicit per-step bonus is used as given.
+    small = EnvConfig(reward={"success_per_step_saved": 0.2})
+    assert small.reward.bonus_per_step_saved == 0.2
+    assert best * (n - 1) + step_reward(
+        small, **{**base, "success": True, "steps_left": 1}
+    ) == pytest.approx(best * n + small.reward.success + 0.2)
     assert step_reward(cfg, **{**base, "torn": True}) == pytest.approx(best + r.tear)
     both = SafetyCode.IK_FAILED | SafetyCode.JOINT_SPEED
     assert step_reward(cfg, **{**base, "code": both}) == pytest.approx(

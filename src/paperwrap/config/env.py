@@ -53,11 +53,21 @@ class RewardConfig(_Strict):
     p_max: float = Field(default=0.1, gt=0)  # m: distance to the goal that scores zero
     f_range: float = Field(default=2.0, gt=0)  # N: change of f_idl per policy step scoring zero
     success: float = Field(default=50.0, ge=0)  # η on success ...
-    success_per_step_saved: float = Field(default=0.2, ge=0)  # ... plus this per unused step
+    # ... plus this per unused step. None: the best step reward (ω1 + ω2 + ω3), so that ending
+    # in success is never worth less than lingering at the goal until the episode is cut off
+    # (with 0.2 and 400-step episodes, SAC learned to hover at the goal and never finish).
+    success_per_step_saved: float | None = Field(default=None, ge=0)
     tear: float = Field(default=-50.0, le=0)
     ik_failure: float = Field(default=-5.0, le=0)
     joint_speed: float = Field(default=-5.0, le=0)
     force_limit: float = Field(default=-20.0, le=0)
+
+    @property
+    def bonus_per_step_saved(self) -> float:
+        """Success bonus per unused step (``success_per_step_saved``, default ω1 + ω2 + ω3)."""
+        if self.success_per_step_saved is not None:
+            return self.success_per_step_saved
+        return self.w_position + self.w_force + self.w_force_change
 
 
 class RandomizationConfig(_Strict):

@@ -38,7 +38,7 @@ def step_reward(
         + r.w_force_change * H(f_idl_change / r.f_range)
     )
     if success:
-        value += r.success + r.success_per_step_saved * max(steps_left, 0)
+        value += r.success + r.bonus_per_step_saved * max(steps_left, 0)
     if torn:
         value += r.tear
     if code & SafetyCode.IK_FAILED:

@@ -26,7 +26,7 @@ def optimal_return(length: int) -> tuple[float, float]:
 
     cfg = EnvConfig()
     r = cfg.reward
-    bonus = r.success + r.success_per_step_saved * max(cfg.max_steps - length, 0)
+    bonus = r.success + r.bonus_per_step_saved * max(cfg.max_steps - length, 0)
     return (r.w_position + r.w_force + r.w_force_change) * length + bonus, bonus
 
 
