@@ -28,17 +28,23 @@ def ray_session(tmp_path_factory):
     ray.shutdown()
 
 
-def test_a_killed_actor_is_restarted_and_training_goes_on(ray_session, tmp_path):
-    cfg = TrainConfig(
+def _one_actor(steps: int, **extra) -> TrainConfig:
+    """A short CT2 stage-1 run on one Ray actor with small networks."""
+    return TrainConfig(
         phase="CT2",
         stage=1,
-        steps=300,
+        steps=steps,
         actors=1,
         chunk_steps=25,
         checkpoint_every=1000,
         weight_refresh_steps=50,
         sac=SMALL,
+        **extra,
     )
+
+
+def test_a_killed_actor_is_restarted_and_training_goes_on(ray_session, tmp_path):
+    cfg = _one_actor(300)
     seen = {}
 
     def kill_once(learner):
@@ -57,17 +63,7 @@ def test_a_killed_actor_is_restarted_and_training_goes_on(ray_session, tmp_path)
 def test_one_ray_actor_same_seed_same_run(ray_session, tmp_path):
     import torch
 
-    cfg = TrainConfig(
-        phase="CT2",
-        stage=1,
-        steps=150,
-        actors=1,
-        chunk_steps=25,
-        checkpoint_every=1000,
-        weight_refresh_steps=50,
-        sac=SMALL,
-        per={"sampler": "seeded"},
-    )
+    cfg = _one_actor(150, per={"sampler": "seeded"})
     for name in ("a", "b"):
         Learner(cfg, tmp_path / name, progress=False).run()
     wa = torch.load(tmp_path / "a" / "policy.pt", weights_only=False)["actor"]
