@@ -221,6 +221,24 @@ def test_cell_without_paper_for_stage_one(kind):
         env.close()
 
 
+def test_fold_without_paper_has_no_force_axis():
+    """Stage 1's fold: nothing answers the pull, so a target force must not drive the tool."""
+    env = PaperWrapEnv("fold", paper=False, config={"max_steps": 200})
+    try:
+        env.reset(seed=0)
+        a = np.zeros(13, dtype=np.float32)
+        a[:6] = 0.5
+        a[12] = 1.0  # f_r = f_max: with a force axis this winds up a drift along the pull
+        while True:
+            *_, terminated, truncated, info = env.step(a)
+            assert np.all(info["f_idl"] == 0.0)
+            if terminated or truncated:
+                break
+        assert info["outcome"] == "success", info["goal_error"]
+    finally:
+        env.close()
+
+
 def test_physics_blow_up_ends_the_episode_cleanly(fold_env):
     fold_env.reset(seed=0)
     fold_env.step(np.zeros(13, dtype=np.float32))

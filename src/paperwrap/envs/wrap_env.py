@@ -32,6 +32,7 @@ from paperwrap.control import (
     integrate_twist,
     pose_error,
     safe_joint_command,
+    selection_matrix,
     task_selection,
 )
 from paperwrap.envs.actions import ACTION_DIM, ActionMap
@@ -128,6 +129,12 @@ class PaperWrapEnv(gym.Env):
         self.kind = kind
         self.subtask = subtask
         self.phase = KIND_PHASE[kind]
+        # The fold's force axis pulls on the sheet. In the cell without paper nothing answers
+        # that pull, and the force loop only winds up a drift along it (stage 1 reached the
+        # goal in 4 of 24 FT episodes so): there the fold runs position control on every axis,
+        # as the seed's stage 1 learned position gains only. The press keeps its force axis:
+        # the box face answers it with or without the sheet.
+        self.force_axis = self.phase.has_force_axis and (paper or self.phase is Phase.CT1)
         self.render_mode = render_mode
         # paper=False: the cell without the sheet, the seed's stage 1 (position gains only).
         self.cell = PaperCell(cell_cfg, kind, paper=paper)
@@ -227,16 +234,16 @@ class PaperWrapEnv(gym.Env):
                 # points are collinear) and ill-conditioned just off it (the descent onto the
                 # face would make it point along the edge): the face normal is the force axis.
                 direction = self._fallback_direction(p_c)
-            elif self.phase.has_force_axis:
+            elif self.force_axis:
                 direction = desired_force_direction(
                     self.p_init, p_c, self.p_prev, self._fallback_direction(p_c)
                 )
-            if self.phase.has_force_axis:
+            if self.force_axis:
                 f_idl = f_r * direction
                 S = task_selection(self.phase, direction)
             else:
                 f_idl = np.zeros(3)
-                S = task_selection(self.phase, None)
+                S = selection_matrix(None)
             f_err = force_error(np.concatenate([f_idl, np.zeros(3)]), applied)
             f_err_sum += f_err
             cmd = self.controller.step(pe, pe_rate, f_err, S, gains, self.dt)
