@@ -91,9 +91,7 @@ def demo(
     last_fold: dict[str, PaperCell] = {}  # per presented side: the press presses what it left
     for k, sid in enumerate(tqdm(ids, desc="subtasks", unit="subtask")):
         scene = subtask_scene(sid)
-        scene_cfg = cfg.model_copy(
-            update={"presented": scene.presented, "press_edge": scene.press_edge}
-        )
+        scene_cfg = scene.cell_config(cfg)
         cell = PaperCell(scene_cfg, scene.kind)
         sheet = None
         # Only the top-edge press shares the fold's mesh (sim/chain.py).

@@ -98,9 +98,7 @@ def reference_paths(cfg: CellConfig, scenes: bool = True) -> list[ReferencePath]
         )
     if scenes:
         for sid, scene in scene_variants().items():
-            var = cfg.model_copy(
-                update={"presented": scene.presented, "press_edge": scene.press_edge}
-            )
+            var = scene.cell_config(cfg)
             # nominal_path only reads cfg and kind: no MuJoCo model is compiled.
             path = nominal_path(SimpleNamespace(cfg=var, kind=scene.kind))
             bp = path.box_pose

@@ -27,6 +27,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from paperwrap.config import CellConfig
+
 __all__ = [
     "DEFAULT_SUBTASK",
     "SUBTASKS_BY_PHASE",
@@ -42,6 +44,10 @@ class SubtaskScene:
     kind: str  # "fold", "press" or "pinch"
     presented: str  # "long_side" or "end" (CellConfig.presented)
     press_edge: str = "top"  # CellConfig.press_edge
+
+    def cell_config(self, cfg: CellConfig) -> CellConfig:
+        """``cfg`` with the turntable presenting this scene's side (and its press edge)."""
+        return cfg.model_copy(update={"presented": self.presented, "press_edge": self.press_edge})
 
 
 SUBTASK_SCENES: dict[str, SubtaskScene] = {

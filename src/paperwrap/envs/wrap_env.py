@@ -119,9 +119,7 @@ class PaperWrapEnv(gym.Env):
         if cell is None or (isinstance(cell, dict) and "material" not in cell):
             cell_cfg = cell_cfg.model_copy(update={"material": material})
         # The turntable presents the subtask's side (envs/subtasks.py).
-        cell_cfg = cell_cfg.model_copy(
-            update={"presented": scene.presented, "press_edge": scene.press_edge}
-        )
+        cell_cfg = scene.cell_config(cell_cfg)
         self.cfg = config if isinstance(config, EnvConfig) else EnvConfig(**(config or {}))
         if self.cfg.randomization.ft_noise:
             ft = cell_cfg.ft_sensor.model_copy(update={"noise": True})

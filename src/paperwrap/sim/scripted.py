@@ -202,6 +202,11 @@ def run_scripted(
         c_start = frame.to_canonical(p_start_local)
         t_down, t_slide = 5.0, 4.0
         duration = t_down + t_slide + 1.0
+        # Lift-off backs out along the tool axis, as the environments' release does: straight
+        # off a vertical face, the tilted pads drag the sheet up with them (measured: 48.6°
+        # RMS wrinkle after the vertical-edge press).
+        axis_box = cell.cfg.scene_box.rotation.T @ press_tool(cell)[:, 2]
+        back_c = frame.to_canonical(-axis_box) - frame.to_canonical(np.zeros(3))
 
         def target(t: float, state: dict) -> tuple[np.ndarray, float]:
             c = c_start.copy()
@@ -222,7 +227,8 @@ def run_scripted(
                     c[0] = x0 + (x1 - x0) * min_jerk((t - t_down) / t_slide)
                 return frame.to_box(c), 0.0
             c[0] = x1
-            c[2] = state["z"] + 0.03 * min_jerk(t - t_down - t_slide)
+            c[2] = state["z"]
+            c += 0.03 * min_jerk(t - t_down - t_slide) * back_c
             return frame.to_box(c), 0.0
 
     else:
