@@ -3,10 +3,11 @@
     python scripts/train_policies.py [--root runs/rl-committed] [--nominal il] [--scale 1.0]
 
 The seed's stages for each phase (1: no paper, 2: medium, 3: thin and thick), then the Table IV
-ablation variants, all with seed 0 and one Ray actor, with the reduced budgets below (the seed's
-are 50k/30k/30k, 40k/30k/30k and 20k: hours on two cores). Each policy, its learning curves and
-its force-tracking plot are copied to src/paperwrap/data/policies/ (ablation/ for Table IV), and
-each folder's README lists the exact command, the budget and the hashes the policy stored.
+ablation variants, all with seed 0 and one Ray actor, with the budgets below: the seed's stage 2
+for FT and CT1, reduced elsewhere (all of the seed's 50k/30k/30k, 40k/30k/30k and 20k take hours
+on two cores). Each policy, its learning curves and its force-tracking plot are copied to
+src/paperwrap/data/policies/ (ablation/ for Table IV), and each folder's README lists the exact
+command, the budget and the hashes the policy stored.
 """
 
 from __future__ import annotations
@@ -20,9 +21,10 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 DEST = REPO / "src" / "paperwrap" / "data" / "policies"
-# Reduced budgets [env steps]: stage 1, stage 2, stage 3 (each of thin and thick). Stage 2 is
-# what Table I measures, so it gets most of the time; CT2 starts near its best from stage 1.
-STEPS = {"FT": (9000, 30000, 3000), "CT1": (6000, 24000, 3000), "CT2": (6000, 12000, 3000)}
+# Budgets [env steps]: stage 1, stage 2, stage 3 (each of thin and thick). Stage 2 is what
+# Table I measures: FT and CT1 get the seed's 40k and 30k there; the rest is reduced (CT2
+# starts near its best from stage 1).
+STEPS = {"FT": (9000, 40000, 3000), "CT1": (6000, 30000, 3000), "CT2": (6000, 12000, 3000)}
 ABLATION_STEPS = 4500
 COMMON = ["--seed", "0", "--actors", "1", "--no-progress", "--json"]
 
@@ -93,8 +95,10 @@ def main() -> None:
     cmd = "`python -m paperwrap.cli rl train` followed by the options listed"
     (DEST / "README.md").write_text(
         "# Committed policies\n\nTrained by `python scripts/train_policies.py` (seed 0, one Ray "
-        f"actor, **reduced budgets**, see docs/rl.md): each is {cmd}, in this order. `rl eval` "
-        f"loads them from here by default.\n\n{head}\n" + "\n".join(rows) + "\n"
+        "actor, budgets reduced except FT and CT1 stage 2, see docs/rl.md): each is "
+        f"{cmd}, in this order. `rl eval` loads them from here by default.\n\n{head}\n"
+        + "\n".join(rows)
+        + "\n"
     )
     if abl_rows:
         (DEST / "ablation").mkdir(parents=True, exist_ok=True)

@@ -6,7 +6,7 @@ import torch
 from paperwrap.demos.paths import DEFAULT_BOX
 from paperwrap.il import REFERENCE_DIRECTIONS, ILModel, direction_label, load_il_nominal, relabel
 from paperwrap.il.nets import PhaseNet, SkillNet
-from paperwrap.il.train import TrainConfig, train
+from paperwrap.il.train import TrainConfig, _shifted, train
 
 
 def _shapes(seq):
@@ -80,6 +80,20 @@ def test_tiny_training_lowers_the_loss(tmp_path):
     again = ILModel.load(tmp_path / "model")
     x = torch.randn(3, 7)
     assert torch.allclose(again.phase_net(x, x[:, :3]), model.phase_net(x, x[:, :3]))
+
+
+def test_pose_noise_moves_positions_only_and_repeats_from_the_seed():
+    p_c = torch.tensor(
+        np.tile([0.1, 0.2, 0.05, 0.0, 1.0, 0.0, 0.0], (20000, 1)), dtype=torch.float32
+    )
+    a = _shifted(p_c, 0.001, torch.Generator().manual_seed(3))
+    b = _shifted(p_c, 0.001, torch.Generator().manual_seed(3))
+    assert torch.equal(a, b)
+    assert torch.equal(a[:, 3:], p_c[:, 3:])  # the orientation is the demo's
+    std = (a[:, :3] - p_c[:, :3]).std(0)
+    assert torch.allclose(std, torch.full((3,), 0.001), rtol=0.05)
+    assert _shifted(p_c, 0.0, torch.Generator()) is p_c
+    assert TrainConfig().pose_noise_m > 0  # on by default
 
 
 def test_envs_never_import_il():

@@ -18,7 +18,7 @@ def train(
     out: Path = typer.Option(Path("runs/il"), help="run folder"),
     seed: int = typer.Option(0),
     steps_phase: int = typer.Option(8000, min=1),
-    steps_skill: int = typer.Option(10000, min=1),
+    steps_skill: int = typer.Option(20000, min=1),
     phase_loss: str = typer.Option("ce", help="ce (default) or mse (the seed's)"),
     json_out: bool = typer.Option(False, "--json", help="print one JSON object as the last line"),
 ) -> None:

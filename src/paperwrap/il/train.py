@@ -28,9 +28,9 @@ __all__ = ["TrainConfig", "phase_loss", "skill_loss", "train"]
 class TrainConfig:
     seed: int = 0
     n_il: int = 5  # must equal EnvConfig.n_il (the environments' via-point refresh)
-    samples_per_demo: int = 96
+    samples_per_demo: int = 384
     steps_phase: int = 8000
-    steps_skill: int = 10000
+    steps_skill: int = 20000
     batch: int = 512
     lr: float = 1e-3
     # "ce" (default): cross-entropy on the phase logits; "mse": the seed's MSE of the softmax
@@ -39,6 +39,13 @@ class TrainConfig:
     # steps; the argmax target is the same.
     phase_loss: str = "ce"
     rot_weight: float = 1.0  # skill loss: weight of the quaternion MSE beside position (cm²)
+    # Skill nets: std [m] of a Gaussian shift of p_c in each batch, the target p_v kept. The
+    # net then also sees currents a little off the demonstrated path and learns the via-point
+    # that leads back onto it (noise injection, as DART, Laskey et al. 2017): a tool that lags
+    # or is pulled aside must not meet a via-point that follows it. 1 mm, against the demos'
+    # 0.3 mm tremor; on boxes held out of training it lowered the CT2 via error (1.41 → 1.35
+    # mm), 2 mm raised it (1.49).
+    pose_noise_m: float = 0.001
     checkpoint_every: int = 1000
     log_every: int = 50
     extra: dict = field(default_factory=dict)
@@ -59,6 +66,14 @@ def skill_loss(pred: torch.Tensor, target: torch.Tensor, rot_weight: float = 1.0
     sign = torch.where((pred[:, 3:] * target[:, 3:]).sum(-1, keepdim=True) < 0, -1.0, 1.0)
     rot = (pred[:, 3:] - sign * target[:, 3:]).pow(2).sum(-1)
     return (pos + rot_weight * rot).mean()
+
+
+def _shifted(p_c: torch.Tensor, std: float, g: torch.Generator) -> torch.Tensor:
+    """p_c with its position moved by N(0, std²) per axis (std 0: unchanged)."""
+    if std <= 0:
+        return p_c
+    noise = std * torch.randn(p_c.shape[0], 3, generator=g)
+    return torch.cat([p_c[:, :3] + noise, p_c[:, 3:]], dim=-1)
 
 
 def _tensors(data: Relabeled) -> dict[str, torch.Tensor]:
@@ -103,7 +118,7 @@ def train(
         bar = tqdm(range(steps), desc=f"train {name}", unit="step", disable=not progress)
         for step in bar:
             idx = torch.randint(0, n, (min(cfg.batch, n),), generator=g)
-            loss = loss_fn(net, {k: v[idx] for k, v in tensors.items()})
+            loss = loss_fn(net, {k: v[idx] for k, v in tensors.items()}, g)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -125,7 +140,7 @@ def train(
         phase_net,
         all_t,
         cfg.steps_phase,
-        lambda net, b: phase_loss(net(b["p_c"], b["v"]), b["phase"], cfg.phase_loss),
+        lambda net, b, _g: phase_loss(net(b["p_c"], b["v"]), b["phase"], cfg.phase_loss),
     )
     with torch.no_grad():
         acc = float(
@@ -146,7 +161,11 @@ def train(
             net,
             t,
             cfg.steps_skill,
-            lambda net, b: skill_loss(net(b["p_c"], b["p_g"], b["l_d"]), b["p_v"], cfg.rot_weight),
+            lambda net, b, g: skill_loss(
+                net(_shifted(b["p_c"], cfg.pose_noise_m, g), b["p_g"], b["l_d"]),
+                b["p_v"],
+                cfg.rot_weight,
+            ),
         )
         skills[ph] = net.eval()
         mean_step[ph] = float(np.linalg.norm(sub.p_v[:, :3] - sub.p_c[:, :3], axis=1).mean())
