@@ -239,6 +239,30 @@ def test_fold_without_paper_has_no_force_axis():
         env.close()
 
 
+def test_position_gains_act_in_the_task_frame():
+    """Kp_p[0] is the gain along the pressed edge, whichever way the edge runs in the world."""
+    env = PaperWrapEnv(subtask="CT1-5", paper=False)  # a vertical edge: along it is world ±z
+    try:
+        R = env.reset(seed=0) and env._task_frame[:3, :3]
+        assert abs(R[2, 0]) > 0.99  # x_task is vertical
+        progress = {}
+        for axis in (0, 2):  # along the edge, then into the face
+            env.reset(seed=0)
+            a = np.full(13, -1.0, dtype=np.float32)
+            a[3:6] = 0.5  # hold the orientation
+            a[axis] = 1.0
+            env.step(a)  # the next via-point refresh is n_IL steps away
+            start = env.cell.tcp_pose()[:3, 3].copy()
+            env.T_via = env.cell.tcp_pose()
+            env.T_via[:3, 3] += 0.01 * R[:, 0]  # 1 cm further along the edge
+            for _ in range(env.cfg.n_il - 1):
+                env.step(a)
+            progress[axis] = (env.cell.tcp_pose()[:3, 3] - start) @ R[:, 0]
+        assert progress[0] > 3 * progress[2], progress
+    finally:
+        env.close()
+
+
 def test_physics_blow_up_ends_the_episode_cleanly(fold_env):
     fold_env.reset(seed=0)
     fold_env.step(np.zeros(13, dtype=np.float32))

@@ -44,6 +44,7 @@ from paperwrap.kinematics.ur3e import rotation_error
 from paperwrap.sim import TOOL, PaperCell, PhysicsBlowUp, tool_down_pose
 from paperwrap.sim.builder import FINGER_STROKE
 from paperwrap.sim.chain import chained_sheet
+from paperwrap.sim.scene import press_frame
 from paperwrap.sim.scripted import (
     ScriptedParams,
     min_jerk,
@@ -191,6 +192,7 @@ class PaperWrapEnv(gym.Env):
             start=cell.tcp_pose()[:3, 3] if self.kind == "press" else None,
         )
         self.path = dataclasses.replace(self.path, subtask=self.subtask)
+        self._task_frame = self._task_frame_6d()
         self.nominal.reset(self.path, self.cell_cfg.physics.policy_dt, self.cfg.n_il)
         self.controller.reset()
         self.safety.reset()
@@ -244,7 +246,14 @@ class PaperWrapEnv(gym.Env):
                 S = selection_matrix(None)
             f_err = force_error(np.concatenate([f_idl, np.zeros(3)]), applied)
             f_err_sum += f_err
-            cmd = self.controller.step(pe, pe_rate, f_err, S, gains, self.dt)
+            # The gains are diagonal in the task frame (as Yoshikawa's hybrid control), so
+            # one gain means the same motion on every subtask of the phase: along the edge,
+            # across it or into the face, whichever way the turntable presents it.
+            B = self._task_frame
+            Bt = B.T
+            cmd = B @ self.controller.step(
+                Bt @ pe, Bt @ pe_rate, Bt @ f_err, Bt @ S @ B, gains, self.dt
+            )
             # The commanded pose integrates the velocity command on a leash: it may run at
             # most LEASH ahead of the measured TCP, else a lagging arm is jerked by its servo
             # (the wrist reads that acceleration as contact force).
@@ -385,6 +394,21 @@ class PaperWrapEnv(gym.Env):
         n = np.linalg.norm(d)
         return d / n if n > 1e-9 else np.array([0.0, 1.0, 0.0])
 
+    def _task_frame_6d(self) -> np.ndarray:
+        """blockdiag(R, R), R = the task frame's axes as world columns (fixed per episode).
+
+        Press (CT1): the press frame, x along the edge, y across the pressed face, z out of
+        it (sim.scene.PressFrame); fold and pinch: the presented box's frame, x along the top
+        edge being wrapped, z up.
+        """
+        box = self.cell.cfg.scene_box
+        R = box.rotation
+        if self.kind == "press":
+            R = R @ press_frame(self.cell.cfg).R
+        B = np.zeros((6, 6))
+        B[:3, :3] = B[3:, 3:] = R
+        return B
+
     def _applied_wrench(self) -> np.ndarray:
         """Force/torque the tool applies, world frame (the wrist reading rotated)."""
         R = self.cell.data.site_xmat[self.cell.cm.ft_site].reshape(3, 3)
@@ -403,6 +427,10 @@ class PaperWrapEnv(gym.Env):
             vel,
             0,
         )
+        # Errors and velocity in the task frame, as the gains act (wrench: the sensor's frame).
+        R = self._task_frame[:3, :3]
+        pe = np.concatenate([R.T @ pe[:3], R.T @ pe[3:]])
+        vel = np.concatenate([R.T @ vel[:3], R.T @ vel[3:]])
         f_max = self.cfg.f_max
         obs = np.concatenate(
             [
