@@ -243,7 +243,8 @@ def test_position_gains_act_in_the_task_frame():
     """Kp_p[0] is the gain along the pressed edge, whichever way the edge runs in the world."""
     env = PaperWrapEnv(subtask="CT1-5", paper=False)  # a vertical edge: along it is world ±z
     try:
-        R = env.reset(seed=0) and env._task_frame[:3, :3]
+        env.reset(seed=0)
+        R = env._task_frame[:3, :3]
         assert abs(R[2, 0]) > 0.99  # x_task is vertical
         progress = {}
         for axis in (0, 2):  # along the edge, then into the face

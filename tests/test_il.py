@@ -96,6 +96,18 @@ def test_pose_noise_moves_positions_only_and_repeats_from_the_seed():
     assert TrainConfig().pose_noise_m > 0  # on by default
 
 
+def test_pose_noise_reaches_the_skill_training(tmp_path):
+    def weights(noise: float, out):
+        cfg = TrainConfig(steps_phase=2, steps_skill=3, samples_per_demo=16, pose_noise_m=noise)
+        model, _ = train(_demos(), cfg, out, progress=False)
+        return model.phase_net.state_dict(), model.skills["CT2"].state_dict()
+
+    phase_0, skill_0 = weights(0.0, tmp_path / "a")
+    phase_1, skill_1 = weights(0.001, tmp_path / "b")
+    assert all(torch.equal(phase_0[k], phase_1[k]) for k in phase_0)  # the phase net has none
+    assert not all(torch.equal(skill_0[k], skill_1[k]) for k in skill_0)
+
+
 def test_envs_never_import_il():
     import paperwrap.envs.nominal as nominal
     import paperwrap.envs.wrap_env as wrap_env
