@@ -1,6 +1,7 @@
 import inspect
 
 import numpy as np
+import pytest
 import torch
 
 from paperwrap.demos.paths import DEFAULT_BOX
@@ -106,6 +107,8 @@ def test_pose_noise_reaches_the_skill_training(tmp_path):
     phase_1, skill_1 = weights(0.001, tmp_path / "b")
     assert all(torch.equal(phase_0[k], phase_1[k]) for k in phase_0)  # the phase net has none
     assert not all(torch.equal(skill_0[k], skill_1[k]) for k in skill_0)
+    with pytest.raises(ValueError, match="pose_noise_m"):
+        train(_demos(), TrainConfig(pose_noise_m=-0.001), tmp_path / "c", progress=False)
 
 
 def test_envs_never_import_il():

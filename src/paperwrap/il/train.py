@@ -90,6 +90,10 @@ def train(
     from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
 
+    if not cfg.pose_noise_m >= 0:
+        raise ValueError(
+            f"pose_noise_m must be ≥ 0 m (0 turns the noise off), got {cfg.pose_noise_m}"
+        )
     run_dir = Path(run_dir)
     (run_dir / "ckpt").mkdir(parents=True, exist_ok=True)
     (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
