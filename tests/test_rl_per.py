@@ -1,4 +1,4 @@
-"""Prioritized replay and the PER-weighted SAC update (no simulation: fast)."""
+"""Prioritized replay, the PER-weighted SAC update and its fixed action dims (no simulation)."""
 
 import numpy as np
 import pytest
@@ -6,8 +6,12 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from paperwrap.rl.config import STAGE1_FORCE_CONSTANTS, TrainConfig
 from paperwrap.rl.evaluate import wilson
+from paperwrap.rl.learner import Learner
 from paperwrap.rl.per import PrioritizedReplay, beta_at
+from paperwrap.rl.policy_file import load_policy, save_policy
+from paperwrap.rl.sac import sample_actions
 
 OBS, ACT = 31, 13
 
@@ -147,3 +151,57 @@ def test_wilson_interval_contains_the_estimate(n, data):
     lo, hi = wilson(k, n)
     assert 0.0 <= lo <= k / n + 1e-12
     assert k / n <= hi + 1e-12 <= 1.0 + 1e-12
+
+
+# Stages hand over the policy they are evaluated as: fixed dims learn nothing, start pinned.
+FT_FIXED = STAGE1_FORCE_CONSTANTS["FT"]
+FIXED_IDX = sorted(FT_FIXED)
+
+
+def test_fixed_dims_get_no_gradient_and_the_critic_sees_their_constants():
+    m = _model()
+    m.fixed_dims = dict(FT_FIXED)
+    obs = torch.as_tensor(np.random.default_rng(0).uniform(-1, 1, (16, 31)).astype(np.float32))
+    a, logp = sample_actions(m.actor, obs, m.fixed_dims)
+    want = torch.tensor([FT_FIXED[k] for k in FIXED_IDX])
+    assert torch.allclose(a[:, FIXED_IDX], want.expand(16, -1))
+    assert logp.shape == (16,) and torch.isfinite(logp).all()
+    m.train(1, 32)
+    # The actor loss is the last backward pass: the heads of the fixed dims got none of it.
+    for head in (m.actor.mu, m.actor.log_std):
+        assert torch.all(head.weight.grad[FIXED_IDX] == 0)
+        assert torch.any(head.weight.grad[:6] != 0)
+
+
+def test_entropy_of_fixed_dims_is_left_out_of_the_log_probability():
+    m = _model()
+    obs = torch.zeros(4, 31)
+    torch.manual_seed(0)
+    _, all_dims = sample_actions(m.actor, obs, {})
+    torch.manual_seed(0)
+    _, free_dims = sample_actions(m.actor, obs, dict(FT_FIXED))
+    assert not torch.allclose(all_dims, free_dims)
+
+
+def test_stage_2_starts_from_the_policy_the_initial_row_evaluates(tmp_path):
+    m = _model()  # an actor whose unused force outputs are anything at all, as after stage 1
+    path = save_policy(
+        m, {"net_arch": [32, 32], "fixed_actions": dict(FT_FIXED)}, tmp_path / "policy.pt"
+    )
+    initial = load_policy(path)
+    cfg = TrainConfig(
+        phase="FT",
+        stage=2,
+        steps=100,
+        init_from=str(path),
+        sac={"learning_starts": 50, "batch_size": 32, "net_arch": [32, 32]},
+    )
+    learner = Learner(cfg, tmp_path / "run", progress=False)
+    obs = np.random.default_rng(1).uniform(-1, 1, (8, 31)).astype(np.float32)
+    before = np.stack([m.policy.predict(o, deterministic=True)[0] for o in obs])
+    assert np.abs(before[:, FIXED_IDX] - [FT_FIXED[k] for k in FIXED_IDX]).max() > 0.05
+    start = np.stack([learner.model.policy.predict(o, deterministic=True)[0] for o in obs])
+    evaluated = np.stack([initial.act(o) for o in obs])
+    np.testing.assert_allclose(start, evaluated, atol=1e-4)
+    # Stage 2 sets every dim itself: its entropy target counts all 13.
+    assert learner.model.target_entropy == -13.0

@@ -130,7 +130,9 @@ class Collector:
                 weights=torch.ones(n_steps, 1),
                 indexes=np.zeros(n_steps, np.int64),
             )
-            out["priorities"] = td_errors(self.policy, self.ent_coef, self.gamma, batch).numpy()
+            out["priorities"] = td_errors(
+                self.policy, self.ent_coef, self.gamma, batch, self.env.actions.fixed
+            ).numpy()
         self.timing["priorities"] = self.timing.get("priorities", 0.0) + time.perf_counter() - t2
         return out
 

@@ -37,7 +37,7 @@ from paperwrap.rl.envs import EnvSpec
 from paperwrap.rl.hashing import config_hashes
 from paperwrap.rl.per import PrioritizedReplay, beta_at
 from paperwrap.rl.policy_file import load_policy, save_policy
-from paperwrap.rl.sac import PERSAC
+from paperwrap.rl.sac import PERSAC, pin_fixed_dims
 
 __all__ = ["Learner", "train"]
 
@@ -109,6 +109,8 @@ class Learner:
 
     # ------------------------------------------------------------------ setup
     def _new_model(self) -> PERSAC:
+        from paperwrap.envs.actions import ACTION_DIM
+
         s = self.cfg.sac
         return PERSAC(
             "MlpPolicy",
@@ -120,6 +122,8 @@ class Learner:
             tau=s.tau,
             ent_coef=s.ent_coef,
             policy_kwargs={"net_arch": list(s.net_arch)},
+            # SB3's "auto" target, −dim(A), counted over the dims the policy actually sets.
+            target_entropy=-float(ACTION_DIM - len(self.spec.fixed_actions)),
             seed=self.cfg.seed,
             device="cpu",
         )
@@ -138,6 +142,7 @@ class Learner:
                     "same options (they are in its config.json) or use a new --out"
                 )
             self.model = PERSAC.load(last / "model.zip", env=_Spaces(), device="cpu")
+            self.model.fixed_dims = dict(self.spec.fixed_actions)
             self.step, self.debt = state["step"], state["debt"]
             self.generation, self.restarts = state["generation"] + 1, state["restarts"]
             self._truncate_episodes(self.step)
@@ -147,6 +152,7 @@ class Learner:
                     f"{rd} already holds a run: pass --resume to go on or pick another --out"
                 )
             self.model = self._new_model()
+            self.model.fixed_dims = dict(self.spec.fixed_actions)
             if self.cfg.init_from:
                 self._warm_start(Path(self.cfg.init_from))
         s = self.cfg.sac
@@ -194,6 +200,8 @@ class Learner:
         p.actor.load_state_dict(loaded.state["actor"])
         p.critic.load_state_dict(loaded.state["critic"])
         p.critic_target.load_state_dict(loaded.state["critic"])
+        # Begin where the previous stage is evaluated: its fixed dims at their constants.
+        pin_fixed_dims(p.actor, loaded.meta.get("fixed_actions", {}))
 
     def _truncate_episodes(self, step: int) -> None:
         path = self.run_dir / "episodes.csv"

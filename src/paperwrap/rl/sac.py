@@ -15,13 +15,65 @@ from stable_baselines3.common.utils import polyak_update
 
 from paperwrap.rl.per import PERSamples, PrioritizedReplay
 
-__all__ = ["PERSAC", "td_errors"]
+__all__ = ["PERSAC", "pin_fixed_dims", "sample_actions", "td_errors"]
 
 
-def td_errors(policy, ent_coef: float, gamma: float, batch: PERSamples) -> th.Tensor:
+def sample_actions(actor, obs: th.Tensor, fixed: dict[int, float]) -> tuple[th.Tensor, th.Tensor]:
+    """Squashed-Gaussian actions with the fixed dims set, and the log-probability of the rest.
+
+    The environment overrides the fixed dims (stage 1, the position-only ablation), so the
+    replay holds only their constants. The critic must then be asked about the same constants,
+    not about whatever the actor's unused outputs drift to, and those outputs carry no entropy
+    that the temperature would have to balance.
+    """
+    actions, log_prob = actor.action_log_prob(obs)
+    if not fixed:
+        return actions, log_prob
+    dist = actor.action_dist
+    per_dim = dist.distribution.log_prob(dist.gaussian_actions) - th.log(
+        1 - actions**2 + dist.epsilon
+    )
+    free = th.ones(actions.shape[1], dtype=th.bool)
+    mask = th.zeros(actions.shape[1])
+    const = th.zeros(actions.shape[1])
+    for k, v in fixed.items():
+        free[int(k)] = False
+        mask[int(k)] = 1.0
+        const[int(k)] = float(v)
+    actions = actions * (1 - mask) + const * mask
+    return actions, per_dim[:, free].sum(dim=1)
+
+
+def pin_fixed_dims(actor, fixed: dict[int, float]) -> None:
+    """Make the actor output the constants on `fixed` dims, as its evaluation applies them.
+
+    A stage-1 actor never learned those outputs (the environment overrode them), so a stage 2
+    warm-started from it would otherwise begin from an arbitrary force (measured: f_r at 0 N
+    and the force gains at the ends of their range, against the 3 N the initial policy is
+    evaluated with). The mean head of each fixed dim becomes the constant; its spread becomes
+    the average of the learned dims', so the force starts out as uncertain as the gains.
+    """
+    if not fixed:
+        return
+    idx = [int(k) for k in fixed]
+    free = [k for k in range(actor.mu.out_features) if k not in idx]
+    with th.no_grad():
+        w_std = actor.log_std.weight[free].mean(0)
+        b_std = actor.log_std.bias[free].mean()
+        for k, v in fixed.items():
+            k = int(k)
+            actor.mu.weight[k].zero_()
+            actor.mu.bias[k] = float(np.arctanh(np.clip(v, -0.999, 0.999)))
+            actor.log_std.weight[k] = w_std
+            actor.log_std.bias[k] = b_std
+
+
+def td_errors(
+    policy, ent_coef: float, gamma: float, batch: PERSamples, fixed: dict[int, float] | None = None
+) -> th.Tensor:
     """|δ| per transition, mean over the critics: the actors' initial priorities (Ape-X)."""
     with th.no_grad():
-        next_a, next_logp = policy.actor.action_log_prob(batch.next_observations)
+        next_a, next_logp = sample_actions(policy.actor, batch.next_observations, fixed or {})
         next_q = th.cat(policy.critic_target(batch.next_observations, next_a), dim=1)
         next_q = th.min(next_q, dim=1, keepdim=True)[0] - ent_coef * next_logp.reshape(-1, 1)
         target = batch.rewards + (1 - batch.dones) * gamma * next_q
@@ -33,6 +85,7 @@ class PERSAC(SAC):
     """SAC whose critic losses are weighted by PER's importance-sampling weights."""
 
     per_beta: float = 0.4
+    fixed_dims: dict[int, float] = {}  # noqa: RUF012 (set per run: the env's fixed action dims)
     last_weights_mean: float = 1.0  # what the last batch's weights were (logged; tests read it)
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
@@ -51,7 +104,7 @@ class PERSAC(SAC):
         for gradient_step in range(gradient_steps):
             batch = self.replay_buffer.sample(batch_size, beta=self.per_beta)
             w = batch.weights
-            actions_pi, log_prob = self.actor.action_log_prob(batch.observations)
+            actions_pi, log_prob = sample_actions(self.actor, batch.observations, self.fixed_dims)
             log_prob = log_prob.reshape(-1, 1)
 
             ent_coef_loss = None
@@ -69,7 +122,9 @@ class PERSAC(SAC):
             ent_coefs.append(ent_coef.item())
 
             with th.no_grad():
-                next_actions, next_log_prob = self.actor.action_log_prob(batch.next_observations)
+                next_actions, next_log_prob = sample_actions(
+                    self.actor, batch.next_observations, self.fixed_dims
+                )
                 next_q = th.cat(self.critic_target(batch.next_observations, next_actions), dim=1)
                 next_q, _ = th.min(next_q, dim=1, keepdim=True)
                 next_q = next_q - ent_coef * next_log_prob.reshape(-1, 1)
