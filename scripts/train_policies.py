@@ -1,6 +1,7 @@
 """Retrain every committed RL policy, in order, and write their READMEs.
 
     python scripts/train_policies.py [--root runs/rl-committed] [--nominal il] [--scale 1.0]
+                                     [--phases FT,CT1,CT2] [--skip-ablation] [--reuse-stage1]
 
 The seed's stages for each phase (1: no paper, 2: medium, 3: thin and thick), then the Table IV
 ablation variants, all with seed 0 and one Ray actor, with the budgets below: the seed's stage 2
@@ -58,6 +59,11 @@ def main() -> None:
     ap.add_argument("--scale", type=float, default=1.0, help="multiply every budget")
     ap.add_argument("--phases", default="FT,CT1,CT2")
     ap.add_argument("--skip-ablation", action="store_true")
+    ap.add_argument(
+        "--reuse-stage1",
+        action="store_true",
+        help="keep a finished <root>/<phase>-stage1 run instead of training it again",
+    )
     a = ap.parse_args()
     root = a.root
     head = (
@@ -74,8 +80,9 @@ def main() -> None:
             name = f"{phase}-stage{stage}" + (f"-{paper}" if paper else "")
             if paper:
                 opts += ["--paper", paper]
-            summary = _train(opts)
-            run = Path(summary.get("run_dir", root / name))
+            run = root / name
+            if not (a.reuse_stage1 and stage == 1 and (run / "policy.pt").exists()):
+                run = Path(_train(opts).get("run_dir", run))
             rows.append(_row(name, opts, steps, _copy(run, DEST / name)))
         if a.skip_ablation or phase == "CT2":
             continue

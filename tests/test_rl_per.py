@@ -185,6 +185,8 @@ def test_entropy_of_fixed_dims_is_left_out_of_the_log_probability():
 
 def test_stage_2_starts_from_the_policy_the_initial_row_evaluates(tmp_path):
     m = _model()  # an actor whose unused force outputs are anything at all, as after stage 1
+    with torch.no_grad():
+        m.log_ent_coef.fill_(np.log(0.3))  # a temperature that stage 1 learned
     path = save_policy(
         m, {"net_arch": [32, 32], "fixed_actions": dict(FT_FIXED)}, tmp_path / "policy.pt"
     )
@@ -203,5 +205,8 @@ def test_stage_2_starts_from_the_policy_the_initial_row_evaluates(tmp_path):
     start = np.stack([learner.model.policy.predict(o, deterministic=True)[0] for o in obs])
     evaluated = np.stack([initial.act(o) for o in obs])
     np.testing.assert_allclose(start, evaluated, atol=1e-4)
-    # Stage 2 sets every dim itself: its entropy target counts all 13.
+    # Stage 2 sets every dim itself: its entropy target counts all 13. Its temperature goes on
+    # from the previous stage's, not from SB3's 1.0.
     assert learner.model.target_entropy == -13.0
+    assert learner.model.ent_coef_value() == pytest.approx(m.ent_coef_value())
+    assert learner.model.ent_coef_value() != pytest.approx(1.0)

@@ -202,6 +202,12 @@ class Learner:
         p.critic_target.load_state_dict(loaded.state["critic"])
         # Begin where the previous stage is evaluated: its fixed dims at their constants.
         pin_fixed_dims(p.actor, loaded.meta.get("fixed_actions", {}))
+        # And with its temperature: SB3 would start α at 1.0, and with per-step rewards of about
+        # 1 that much entropy pulls a warm-started policy apart (FT stage 2 held α ≈ 1 for its
+        # first 10k steps and lost the stage-1 policy's successes; stage 3 ended above it).
+        if self.model.log_ent_coef is not None and "ent_coef" in loaded.state:
+            with torch.no_grad():
+                self.model.log_ent_coef.fill_(float(np.log(loaded.state["ent_coef"])))
 
     def _truncate_episodes(self, step: int) -> None:
         path = self.run_dir / "episodes.csv"
