@@ -26,7 +26,8 @@ DEST = REPO / "src" / "paperwrap" / "data" / "policies"
 # Table I measures: FT and CT1 get the seed's 40k and 30k there; the rest is reduced (CT2
 # starts near its best from stage 1).
 STEPS = {"FT": (9000, 40000, 3000), "CT1": (6000, 30000, 3000), "CT2": (6000, 12000, 3000)}
-ABLATION_STEPS = 4500
+# Stage 2 holds the actor for its first 5k steps (rl.config.STAGE2_CRITIC_WARMUP): 4k after it.
+ABLATION_STEPS = 9000
 COMMON = ["--seed", "0", "--actors", "1", "--no-progress", "--json"]
 
 

@@ -18,6 +18,7 @@ __all__ = [
     "KIND_OF_PHASE",
     "PHASES",
     "STAGE1_FORCE_CONSTANTS",
+    "STAGE2_CRITIC_WARMUP",
     "STAGE_STEPS",
     "PERConfig",
     "SACConfig",
@@ -34,6 +35,11 @@ STAGE_STEPS = {
     2: {"FT": 40_000, "CT1": 30_000, "CT2": 30_000},
     3: {"FT": 20_000, "CT1": 20_000, "CT2": 20_000},
 }
+
+# Env steps of stage 2 in which only the critics learn (SACConfig.critic_warmup_steps), about 20
+# FT episodes. Measured on FT stage 2 from one stage-1 policy, training episodes between steps 5k
+# and 15k: 28 of 46 succeeded with it, about 10 of 40 without (docs/rl.md).
+STAGE2_CRITIC_WARMUP = 5_000
 
 # Stage 1 learns only the position gains; the force part of the action is held at these
 # normalised constants. Chosen before any training and never tuned against a table: the force
@@ -60,6 +66,11 @@ class SACConfig(_Strict):
     utd: float = Field(default=1.0, gt=0, le=16)  # gradient updates per environment step
     buffer_size: int = Field(default=200_000, ge=100)
     ent_coef: str = "auto"
+    # Env steps at the start of a warm-started run in which only the critics learn, actor and α
+    # held. The previous stage's critic never saw the dims this stage frees (stage 1 holds the
+    # force dims): its gradient there is extrapolation, and following it at once walks the actor
+    # off the policy it starts from before data of the new stage can correct it.
+    critic_warmup_steps: int = Field(default=0, ge=0)
 
 
 class PERConfig(_Strict):
@@ -112,4 +123,8 @@ def preset(phase: str, stage: int, paper: str | None = None) -> TrainConfig:
     paper = paper or "medium"
     if stage in (1, 2) and paper != "medium":
         raise ValueError(f"stage {stage} trains on the medium paper (stage 1 without paper)")
-    return TrainConfig(phase=phase, stage=stage, paper=paper, steps=STAGE_STEPS[stage][phase])
+    # Stage 2 frees the force dims that stage 1's critic never saw: it learns them first.
+    sac = SACConfig(critic_warmup_steps=STAGE2_CRITIC_WARMUP if stage == 2 else 0)
+    return TrainConfig(
+        phase=phase, stage=stage, paper=paper, steps=STAGE_STEPS[stage][phase], sac=sac
+    )

@@ -410,6 +410,7 @@ class Learner:
             self.step, self.cfg.steps, self.cfg.per.beta0, self.cfg.per.beta_final
         )
         if k:
+            self.model.actor_frozen = bool(self.cfg.init_from) and self.step < s.critic_warmup_steps
             self.model.train(k, s.batch_size)
 
     def _rate(self, outcome: str) -> float:

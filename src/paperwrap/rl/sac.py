@@ -86,6 +86,7 @@ class PERSAC(SAC):
 
     per_beta: float = 0.4
     fixed_dims: dict[int, float] = {}  # noqa: RUF012 (set per run: the env's fixed action dims)
+    actor_frozen: bool = False  # the critic warm-up: actor and α held, the critics learn
     last_weights_mean: float = 1.0  # what the last batch's weights were (logged; tests read it)
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
@@ -108,7 +109,12 @@ class PERSAC(SAC):
             log_prob = log_prob.reshape(-1, 1)
 
             ent_coef_loss = None
-            if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
+            learn_actor = not self.actor_frozen
+            if (
+                learn_actor
+                and self.ent_coef_optimizer is not None
+                and self.log_ent_coef is not None
+            ):
                 ent_coef = th.exp(self.log_ent_coef.detach())
                 ent_coef_loss = -(
                     self.log_ent_coef * (log_prob + self.target_entropy).detach()
@@ -117,6 +123,8 @@ class PERSAC(SAC):
                 self.ent_coef_optimizer.zero_grad()
                 ent_coef_loss.backward()
                 self.ent_coef_optimizer.step()
+            elif self.log_ent_coef is not None:  # held during the critic warm-up
+                ent_coef = th.exp(self.log_ent_coef.detach())
             else:
                 ent_coef = self.ent_coef_tensor
             ent_coefs.append(ent_coef.item())
@@ -144,13 +152,14 @@ class PERSAC(SAC):
             td_means.append(float(td.mean()))
             self.last_weights_mean = float(w.mean())
 
-            q_pi = th.cat(self.critic(batch.observations, actions_pi), dim=1)
-            min_q_pi, _ = th.min(q_pi, dim=1, keepdim=True)
-            actor_loss = (ent_coef * log_prob - min_q_pi).mean()
-            actor_losses.append(actor_loss.item())
-            self.actor.optimizer.zero_grad()
-            actor_loss.backward()
-            self.actor.optimizer.step()
+            if learn_actor:
+                q_pi = th.cat(self.critic(batch.observations, actions_pi), dim=1)
+                min_q_pi, _ = th.min(q_pi, dim=1, keepdim=True)
+                actor_loss = (ent_coef * log_prob - min_q_pi).mean()
+                actor_losses.append(actor_loss.item())
+                self.actor.optimizer.zero_grad()
+                actor_loss.backward()
+                self.actor.optimizer.step()
 
             if gradient_step % self.target_update_interval == 0:
                 polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
@@ -159,7 +168,8 @@ class PERSAC(SAC):
         self._n_updates += gradient_steps
         if gradient_steps:
             self.logger.record("train/ent_coef", float(np.mean(ent_coefs)))
-            self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
+            if actor_losses:
+                self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
             self.logger.record("train/critic_loss", float(np.mean(critic_losses)))
             self.logger.record("train/td_error", float(np.mean(td_means)))
             self.logger.record("train/per_beta", self.per_beta)
