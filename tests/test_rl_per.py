@@ -210,3 +210,56 @@ def test_stage_2_starts_from_the_policy_the_initial_row_evaluates(tmp_path):
     assert learner.model.target_entropy == -13.0
     assert learner.model.ent_coef_value() == pytest.approx(m.ent_coef_value())
     assert learner.model.ent_coef_value() != pytest.approx(1.0)
+
+
+def _actor_params(m):
+    return torch.cat([p.detach().flatten().clone() for p in m.actor.parameters()])
+
+
+def test_critic_warmup_holds_the_actor_and_alpha_while_the_critics_learn():
+    m = _model()
+    m.actor_frozen = True
+    actor0, critic0, alpha0 = _actor_params(m), _critic_params(m), m.ent_coef_value()
+    m.train(3, 32)
+    assert torch.equal(_actor_params(m), actor0) and m.ent_coef_value() == alpha0
+    assert not torch.allclose(_critic_params(m), critic0)
+    m.actor_frozen = False
+    m.train(1, 32)
+    assert not torch.allclose(_actor_params(m), actor0) and m.ent_coef_value() != alpha0
+
+
+def test_stage_2_preset_warms_its_critic_up_only_when_warm_started(tmp_path):
+    from paperwrap.rl.config import STAGE2_CRITIC_WARMUP, preset
+
+    assert preset("FT", 2).sac.critic_warmup_steps == STAGE2_CRITIC_WARMUP > 0
+    assert preset("FT", 1).sac.critic_warmup_steps == 0
+    assert preset("CT1", 3, "thin").sac.critic_warmup_steps == 0
+    m = _model()
+    path = save_policy(m, {"net_arch": [32, 32], "fixed_actions": {}}, tmp_path / "p.pt")
+    small = {"learning_starts": 0, "batch_size": 32, "net_arch": [32, 32]}
+
+    def learner(init_from, name):
+        cfg = TrainConfig(phase="FT", stage=2, steps=10_000, init_from=init_from, sac=small)
+        cfg.sac.critic_warmup_steps = 500
+        lr = Learner(cfg, tmp_path / name, progress=False)
+        rng = np.random.default_rng(0)
+        lr.replay.add(
+            rng.normal(size=(64, OBS)).astype(np.float32),
+            rng.uniform(-1, 1, (64, ACT)).astype(np.float32),
+            rng.normal(size=64).astype(np.float32),
+            rng.normal(size=(64, OBS)).astype(np.float32),
+            np.zeros(64, np.float32),
+        )
+        return lr
+
+    warm = learner(str(path), "warm")
+    warm.step = 100
+    warm._learn(50)
+    assert warm.model.actor_frozen
+    warm.step = 600
+    warm._learn(50)
+    assert not warm.model.actor_frozen
+    cold = learner(None, "cold")
+    cold.step = 100
+    cold._learn(50)
+    assert not cold.model.actor_frozen
