@@ -142,7 +142,6 @@ class Learner:
                     "same options (they are in its config.json) or use a new --out"
                 )
             self.model = PERSAC.load(last / "model.zip", env=_Spaces(), device="cpu")
-            self.model.fixed_dims = dict(self.spec.fixed_actions)
             self.step, self.debt = state["step"], state["debt"]
             self.generation, self.restarts = state["generation"] + 1, state["restarts"]
             self._truncate_episodes(self.step)
@@ -152,9 +151,9 @@ class Learner:
                     f"{rd} already holds a run: pass --resume to go on or pick another --out"
                 )
             self.model = self._new_model()
-            self.model.fixed_dims = dict(self.spec.fixed_actions)
             if self.cfg.init_from:
                 self._warm_start(Path(self.cfg.init_from))
+        self.model.fixed_dims = dict(self.spec.fixed_actions)
         s = self.cfg.sac
         from paperwrap.envs import OBS_DIM
         from paperwrap.envs.actions import ACTION_DIM

@@ -1,9 +1,11 @@
 """SB3's SAC with prioritized replay: IS-weighted critic losses, priorities from TD errors.
 
-Only `train()` is overridden, and only where PER needs it: the batch comes from the
-`PrioritizedReplay` with the current β, each critic's squared TD error is multiplied by the
+Only `train()` is overridden, where PER and the staged training need it: the batch comes from
+the `PrioritizedReplay` with the current β, each critic's squared TD error is multiplied by the
 batch's importance-sampling weights, and the batch's priorities are set to the new |TD error|
-after every gradient step. Networks, optimisers, entropy tuning and target updates are SB3's.
+after every gradient step. Action dims the env holds fixed enter the critics at their constants
+and leave the entropy (`sample_actions`), and a critic warm-up can hold actor and α
+(`actor_frozen`). Networks, optimisers, entropy tuning and target updates are SB3's.
 """
 
 from __future__ import annotations
@@ -33,14 +35,10 @@ def sample_actions(actor, obs: th.Tensor, fixed: dict[int, float]) -> tuple[th.T
     per_dim = dist.distribution.log_prob(dist.gaussian_actions) - th.log(
         1 - actions**2 + dist.epsilon
     )
-    free = th.ones(actions.shape[1], dtype=th.bool)
-    mask = th.zeros(actions.shape[1])
-    const = th.zeros(actions.shape[1])
-    for k, v in fixed.items():
-        free[int(k)] = False
-        mask[int(k)] = 1.0
-        const[int(k)] = float(v)
-    actions = actions * (1 - mask) + const * mask
+    idx = [int(k) for k in fixed]
+    free = [k for k in range(actions.shape[1]) if k not in idx]
+    actions = actions.clone()  # the constants carry no gradient back to the actor
+    actions[:, idx] = actions.new_tensor([float(v) for v in fixed.values()])
     return actions, per_dim[:, free].sum(dim=1)
 
 
