@@ -234,6 +234,8 @@ def test_stage_2_preset_warms_its_critic_up_only_when_warm_started(tmp_path):
     assert preset("FT", 2).sac.critic_warmup_steps == STAGE2_CRITIC_WARMUP > 0
     assert preset("FT", 1).sac.critic_warmup_steps == 0
     assert preset("CT1", 3, "thin").sac.critic_warmup_steps == 0
+    assert preset("FT", 1).sac.prior_weight == 0.0
+    assert preset("FT", 2).sac.prior_weight == preset("CT2", 3, "thick").sac.prior_weight > 0
     m = _model()
     path = save_policy(m, {"net_arch": [32, 32], "fixed_actions": {}}, tmp_path / "p.pt")
     small = {"learning_starts": 0, "batch_size": 32, "net_arch": [32, 32]}
@@ -263,3 +265,65 @@ def test_stage_2_preset_warms_its_critic_up_only_when_warm_started(tmp_path):
     cold.step = 100
     cold._learn(50)
     assert not cold.model.actor_frozen
+
+
+def _deviation(m, prior, obs):
+    with torch.no_grad():
+        a = torch.tanh(m.actor.get_action_dist_params(obs)[0])
+        b = torch.tanh(prior.get_action_dist_params(obs)[0])
+    return float(((a - b) ** 2).sum(1).mean())
+
+
+def test_prior_penalty_holds_the_actor_near_the_policy_it_started_from():
+    import copy
+
+    from paperwrap.rl.sac import prior_penalty
+
+    obs = torch.as_tensor(np.random.default_rng(2).uniform(-1, 1, (64, OBS)), dtype=torch.float32)
+    devs = {}
+    # A fresh critic's |Q| is small, and the penalty is scaled by it: hence the large weight.
+    for weight in (0.0, 1000.0):
+        m = _model()
+        m.prior_actor = copy.deepcopy(m.actor).requires_grad_(False)
+        m.prior_weight = weight
+        assert prior_penalty(m.actor, m.prior_actor, obs, {}).item() == 0.0
+        m.train(40, 32)
+        devs[weight] = _deviation(m, m.prior_actor, obs)
+    assert devs[0.0] > 3 * devs[1000.0] > 0
+
+
+def test_prior_penalty_leaves_out_the_fixed_dims():
+    import copy
+
+    from paperwrap.rl.sac import prior_penalty
+
+    m = _model()
+    prior = copy.deepcopy(m.actor)
+    with torch.no_grad():
+        prior.mu.bias[FIXED_IDX] += 2.0  # the prior differs only on the fixed dims
+    obs = torch.zeros(4, OBS)
+    assert prior_penalty(m.actor, prior, obs, FT_FIXED).item() == pytest.approx(0.0, abs=1e-7)
+    assert prior_penalty(m.actor, prior, obs, {}).item() > 0.1
+
+
+def test_warm_start_with_prior_weight_regularises_toward_the_initial_policy(tmp_path):
+    m = _model()
+    path = save_policy(
+        m, {"net_arch": [32, 32], "fixed_actions": dict(FT_FIXED)}, tmp_path / "policy.pt"
+    )
+    initial = load_policy(path)
+    sac = {"learning_starts": 0, "batch_size": 32, "net_arch": [32, 32], "prior_weight": 1.0}
+    cfg = TrainConfig(phase="FT", stage=2, steps=100, init_from=str(path), sac=sac)
+    lr = Learner(cfg, tmp_path / "run", progress=False)
+    prior = lr.model.prior_actor
+    assert prior is not None and lr.model.prior_weight == 1.0
+    assert not any(p.requires_grad for p in prior.parameters())
+    obs = np.random.default_rng(3).uniform(-1, 1, (8, OBS)).astype(np.float32)
+    with torch.no_grad():
+        got = torch.tanh(prior.get_action_dist_params(torch.as_tensor(obs))[0]).numpy()
+    np.testing.assert_allclose(got, np.stack([initial.act(o) for o in obs]), atol=1e-4)
+    # The prior is not stored in the checkpoint: --resume rebuilds it from init_from.
+    assert "prior_actor" in lr.model._excluded_save_params()
+    sac["prior_weight"] = 0.0
+    off = TrainConfig(phase="FT", stage=2, steps=100, init_from=str(path), sac=sac)
+    assert Learner(off, tmp_path / "off", progress=False).model.prior_actor is None

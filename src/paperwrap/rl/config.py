@@ -19,6 +19,7 @@ __all__ = [
     "PHASES",
     "STAGE1_FORCE_CONSTANTS",
     "STAGE2_CRITIC_WARMUP",
+    "STAGE_PRIOR_WEIGHT",
     "STAGE_STEPS",
     "PERConfig",
     "SACConfig",
@@ -40,6 +41,11 @@ STAGE_STEPS = {
 # FT episodes. Measured on FT stage 2 from one stage-1 policy, training episodes between steps 5k
 # and 15k: 28 of 46 succeeded with it, about 10 of 40 without (docs/rl.md).
 STAGE2_CRITIC_WARMUP = 5_000
+
+# Weight of the penalty for leaving the policy a stage starts from (SACConfig.prior_weight), in
+# the stage-2 and stage-3 presets. Measured on FT stage 2 (15k steps from one stage-1 policy,
+# deterministic eval, 40 runs): 16 successes without it, 37 at 0.3, 35 at 1.0 (docs/rl.md).
+STAGE_PRIOR_WEIGHT = 0.3
 
 # Stage 1 learns only the position gains; the force part of the action is held at these
 # normalised constants. Chosen before any training and never tuned against a table: the force
@@ -71,6 +77,9 @@ class SACConfig(_Strict):
     # force dims): its gradient there is extrapolation, and following it at once walks the actor
     # off the policy it starts from before data of the new stage can correct it.
     critic_warmup_steps: int = Field(default=0, ge=0)
+    # Weight of the actor-loss penalty for leaving the policy a warm-started run begins from
+    # (rl.sac.prior_penalty), relative to the batch's mean |Q|; 0 turns it off.
+    prior_weight: float = Field(default=0.0, ge=0)
 
 
 class PERConfig(_Strict):
@@ -124,7 +133,11 @@ def preset(phase: str, stage: int, paper: str | None = None) -> TrainConfig:
     if stage in (1, 2) and paper != "medium":
         raise ValueError(f"stage {stage} trains on the medium paper (stage 1 without paper)")
     # Stage 2 frees the force dims that stage 1's critic never saw: it learns them first.
-    sac = SACConfig(critic_warmup_steps=STAGE2_CRITIC_WARMUP if stage == 2 else 0)
+    # Stages 2 and 3 fine-tune the previous stage's policy and are held near it.
+    sac = SACConfig(
+        critic_warmup_steps=STAGE2_CRITIC_WARMUP if stage == 2 else 0,
+        prior_weight=STAGE_PRIOR_WEIGHT if stage > 1 else 0.0,
+    )
     return TrainConfig(
         phase=phase, stage=stage, paper=paper, steps=STAGE_STEPS[stage][phase], sac=sac
     )

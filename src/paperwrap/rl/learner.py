@@ -17,6 +17,7 @@ seed a run is repeatable: chunks are consumed in a fixed order.
 from __future__ import annotations
 
 import contextlib
+import copy
 import csv
 import json
 import os
@@ -154,6 +155,10 @@ class Learner:
             if self.cfg.init_from:
                 self._warm_start(Path(self.cfg.init_from))
         self.model.fixed_dims = dict(self.spec.fixed_actions)
+        if self.cfg.init_from and self.cfg.sac.prior_weight > 0:
+            # Rebuilt from the same file on --resume: the prior never changes during a run.
+            self.model.prior_actor = self._prior_actor(Path(self.cfg.init_from))
+            self.model.prior_weight = self.cfg.sac.prior_weight
         s = self.cfg.sac
         from paperwrap.envs import OBS_DIM
         from paperwrap.envs.actions import ACTION_DIM
@@ -185,6 +190,16 @@ class Learner:
                 indent=2,
             )
         )
+
+    def _prior_actor(self, path: Path):
+        """A frozen copy of the actor a warm start begins with (fixed dims pinned)."""
+        loaded = load_policy(path / "policy.pt" if path.is_dir() else path)
+        prior = copy.deepcopy(self.model.policy.actor)
+        prior.load_state_dict(loaded.state["actor"])
+        pin_fixed_dims(prior, loaded.meta.get("fixed_actions", {}))
+        prior.requires_grad_(False)
+        prior.set_training_mode(False)
+        return prior
 
     def _warm_start(self, path: Path) -> None:
         if path.is_dir():  # a run dir: its policy.pt

@@ -4,8 +4,9 @@ Only `train()` is overridden, where PER and the staged training need it: the bat
 the `PrioritizedReplay` with the current β, each critic's squared TD error is multiplied by the
 batch's importance-sampling weights, and the batch's priorities are set to the new |TD error|
 after every gradient step. Action dims the env holds fixed enter the critics at their constants
-and leave the entropy (`sample_actions`), and a critic warm-up can hold actor and α
-(`actor_frozen`). Networks, optimisers, entropy tuning and target updates are SB3's.
+and leave the entropy (`sample_actions`), a critic warm-up can hold actor and α
+(`actor_frozen`), and the actor loss can carry a penalty for leaving the policy the stage began
+from (`prior_penalty`). Networks, optimisers, entropy tuning and target updates are SB3's.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from stable_baselines3.common.utils import polyak_update
 
 from paperwrap.rl.per import PERSamples, PrioritizedReplay
 
-__all__ = ["PERSAC", "pin_fixed_dims", "sample_actions", "td_errors"]
+__all__ = ["PERSAC", "pin_fixed_dims", "prior_penalty", "sample_actions", "td_errors"]
 
 
 def sample_actions(actor, obs: th.Tensor, fixed: dict[int, float]) -> tuple[th.Tensor, th.Tensor]:
@@ -66,6 +67,20 @@ def pin_fixed_dims(actor, fixed: dict[int, float]) -> None:
             actor.log_std.bias[k] = b_std
 
 
+def prior_penalty(actor, prior, obs: th.Tensor, fixed: dict[int, float]) -> th.Tensor:
+    """Mean squared distance of the actor's deterministic actions from the prior's, free dims.
+
+    Measured in the squashed action space ([-1, 1] per dim), summed over the dims the policy
+    sets and averaged over the batch. The prior is the frozen policy a stage starts from.
+    """
+    mean, _, _ = actor.get_action_dist_params(obs)
+    with th.no_grad():
+        prior_mean, _, _ = prior.get_action_dist_params(obs)
+    diff = (th.tanh(mean) - th.tanh(prior_mean)) ** 2
+    free = [k for k in range(diff.shape[1]) if k not in {int(i) for i in fixed}]
+    return diff[:, free].sum(dim=1).mean()
+
+
 def td_errors(
     policy, ent_coef: float, gamma: float, batch: PERSamples, fixed: dict[int, float] | None = None
 ) -> th.Tensor:
@@ -85,6 +100,10 @@ class PERSAC(SAC):
     per_beta: float = 0.4
     fixed_dims: dict[int, float] = {}  # noqa: RUF012 (set per run: the env's fixed action dims)
     actor_frozen: bool = False  # the critic warm-up: actor and α held, the critics learn
+    # Behaviour regularisation toward the policy a warm-started stage begins from (frozen copy);
+    # its weight is relative to the batch's mean |Q|, as TD3+BC scales its BC term.
+    prior_actor = None
+    prior_weight: float = 0.0
     last_weights_mean: float = 1.0  # what the last batch's weights were (logged; tests read it)
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
@@ -100,6 +119,7 @@ class PERSAC(SAC):
         self._update_learning_rate(optimizers)
 
         ent_coef_losses, ent_coefs, actor_losses, critic_losses, td_means = [], [], [], [], []
+        prior_pens: list[float] = []
         for gradient_step in range(gradient_steps):
             batch = self.replay_buffer.sample(batch_size, beta=self.per_beta)
             w = batch.weights
@@ -154,6 +174,14 @@ class PERSAC(SAC):
                 q_pi = th.cat(self.critic(batch.observations, actions_pi), dim=1)
                 min_q_pi, _ = th.min(q_pi, dim=1, keepdim=True)
                 actor_loss = (ent_coef * log_prob - min_q_pi).mean()
+                if self.prior_actor is not None and self.prior_weight > 0:
+                    pen = prior_penalty(
+                        self.actor, self.prior_actor, batch.observations, self.fixed_dims
+                    )
+                    actor_loss = actor_loss + (
+                        self.prior_weight * min_q_pi.abs().mean().detach() * pen
+                    )
+                    prior_pens.append(pen.item())
                 actor_losses.append(actor_loss.item())
                 self.actor.optimizer.zero_grad()
                 actor_loss.backward()
@@ -171,8 +199,14 @@ class PERSAC(SAC):
             self.logger.record("train/critic_loss", float(np.mean(critic_losses)))
             self.logger.record("train/td_error", float(np.mean(td_means)))
             self.logger.record("train/per_beta", self.per_beta)
+            if prior_pens:
+                self.logger.record("train/prior_penalty", float(np.mean(prior_pens)))
             if ent_coef_losses:
                 self.logger.record("train/ent_coef_loss", float(np.mean(ent_coef_losses)))
+
+    def _excluded_save_params(self) -> list[str]:
+        # The prior is rebuilt from the run's init_from on --resume, not stored in model.zip.
+        return [*super()._excluded_save_params(), "prior_actor"]
 
     def ent_coef_value(self) -> float:
         if self.log_ent_coef is not None:
