@@ -34,7 +34,9 @@ COMMON = ["--seed", "0", "--actors", "1", "--no-progress", "--json"]
 def _train(args: list[str]) -> dict:
     cmd = [sys.executable, "-m", "paperwrap.cli", "rl", "train", *args]
     print("+", " ".join(cmd[1:]), flush=True)
-    out = subprocess.run(cmd, cwd=REPO, check=True, capture_output=True, text=True)
+    out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+    if out.returncode != 0:  # show why: the run's own error is in its stderr
+        sys.exit(f"{' '.join(cmd[1:])} failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
