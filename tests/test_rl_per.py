@@ -322,8 +322,19 @@ def test_warm_start_with_prior_weight_regularises_toward_the_initial_policy(tmp_
     with torch.no_grad():
         got = torch.tanh(prior.get_action_dist_params(torch.as_tensor(obs))[0]).numpy()
     np.testing.assert_allclose(got, np.stack([initial.act(o) for o in obs]), atol=1e-4)
-    # The prior is not stored in the checkpoint: --resume rebuilds it from init_from.
+    # The prior is not stored in the checkpoint: --resume rebuilds it from init_from, the same
+    # as before, however far the actor has moved.
     assert "prior_actor" in lr.model._excluded_save_params()
+    with torch.no_grad():
+        lr.model.actor.mu.bias.add_(0.5)
+    lr.checkpoint()
+    back = Learner(cfg, tmp_path / "run", progress=False, resume=True)
+    assert back.model.prior_actor is not None and back.model.prior_weight == 1.0
+    with torch.no_grad():
+        again = torch.tanh(back.model.prior_actor.get_action_dist_params(torch.as_tensor(obs))[0])
+        moved = torch.tanh(back.model.actor.get_action_dist_params(torch.as_tensor(obs))[0])
+    np.testing.assert_allclose(again.numpy(), got, atol=1e-6)
+    assert np.abs(moved.numpy() - got).max() > 0.05  # the actor itself resumed where it was
     sac["prior_weight"] = 0.0
     off = TrainConfig(phase="FT", stage=2, steps=100, init_from=str(path), sac=sac)
     assert Learner(off, tmp_path / "off", progress=False).model.prior_actor is None
