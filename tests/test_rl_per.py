@@ -338,3 +338,40 @@ def test_warm_start_with_prior_weight_regularises_toward_the_initial_policy(tmp_
     sac["prior_weight"] = 0.0
     off = TrainConfig(phase="FT", stage=2, steps=100, init_from=str(path), sac=sac)
     assert Learner(off, tmp_path / "off", progress=False).model.prior_actor is None
+
+
+def test_prior_weight_is_constant_or_falls_linearly_to_its_final_value():
+    from paperwrap.rl.config import SACConfig
+    from paperwrap.rl.learner import prior_weight_at
+
+    const = SACConfig(prior_weight=0.3)
+    assert prior_weight_at(0, 100, const) == prior_weight_at(100, 100, const) == 0.3
+    falls = SACConfig(prior_weight=0.3, prior_weight_final=0.0)
+    assert prior_weight_at(0, 100, falls) == pytest.approx(0.3)
+    assert prior_weight_at(50, 100, falls) == pytest.approx(0.15)
+    assert prior_weight_at(100, 100, falls) == prior_weight_at(500, 100, falls) == 0.0
+
+
+def test_learner_applies_the_falling_prior_weight_at_each_update(tmp_path):
+    m = _model()
+    path = save_policy(m, {"net_arch": [32, 32], "fixed_actions": {}}, tmp_path / "p.pt")
+    sac = {
+        "learning_starts": 0,
+        "batch_size": 32,
+        "net_arch": [32, 32],
+        "prior_weight": 1.0,
+        "prior_weight_final": 0.0,
+    }
+    cfg = TrainConfig(phase="FT", stage=2, steps=1000, init_from=str(path), sac=sac)
+    lr = Learner(cfg, tmp_path / "run", progress=False)
+    rng = np.random.default_rng(0)
+    lr.replay.add(
+        rng.normal(size=(64, OBS)).astype(np.float32),
+        rng.uniform(-1, 1, (64, ACT)).astype(np.float32),
+        rng.normal(size=64).astype(np.float32),
+        rng.normal(size=(64, OBS)).astype(np.float32),
+        np.zeros(64, np.float32),
+    )
+    lr.step = 500
+    lr._learn(10)
+    assert lr.model.prior_weight == pytest.approx(0.5)

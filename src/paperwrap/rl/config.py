@@ -80,6 +80,8 @@ class SACConfig(_Strict):
     # Weight of the actor-loss penalty for leaving the policy a warm-started run begins from
     # (rl.sac.prior_penalty), relative to the batch's mean |Q|; 0 turns it off.
     prior_weight: float = Field(default=0.0, ge=0)
+    # If set, the weight goes linearly from prior_weight to this over the run (None: constant).
+    prior_weight_final: float | None = Field(default=None, ge=0)
 
 
 class PERConfig(_Strict):

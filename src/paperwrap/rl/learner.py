@@ -424,6 +424,8 @@ class Learner:
             self.step, self.cfg.steps, self.cfg.per.beta0, self.cfg.per.beta_final
         )
         if k:
+            if self.model.prior_actor is not None:
+                self.model.prior_weight = prior_weight_at(self.step, self.cfg.steps, s)
             self.model.actor_frozen = bool(self.cfg.init_from) and self.step < s.critic_warmup_steps
             self.model.train(k, s.batch_size)
 
@@ -515,6 +517,14 @@ class Learner:
         except Exception as exc:
             print(f"warning: learning curve not drawn: {exc}", file=sys.stderr)
         return path
+
+
+def prior_weight_at(step: int, steps: int, sac) -> float:
+    """The prior penalty's weight at `step`: constant, or linear to `prior_weight_final`."""
+    if sac.prior_weight_final is None:
+        return sac.prior_weight
+    frac = min(1.0, step / max(1, steps))
+    return sac.prior_weight + frac * (sac.prior_weight_final - sac.prior_weight)
 
 
 def train(cfg: TrainConfig, run_dir: Path, **kwargs) -> dict:

@@ -201,6 +201,7 @@ class PERSAC(SAC):
             self.logger.record("train/per_beta", self.per_beta)
             if prior_pens:
                 self.logger.record("train/prior_penalty", float(np.mean(prior_pens)))
+                self.logger.record("train/prior_weight", self.prior_weight)
             if ent_coef_losses:
                 self.logger.record("train/ent_coef_loss", float(np.mean(ent_coef_losses)))
 
