@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 from paperwrap.rl.actor import Collector, remote_collector
-from paperwrap.rl.config import TrainConfig
+from paperwrap.rl.config import SACConfig, TrainConfig
 from paperwrap.rl.envs import EnvSpec
 from paperwrap.rl.hashing import config_hashes
 from paperwrap.rl.per import PrioritizedReplay, beta_at
@@ -519,7 +519,7 @@ class Learner:
         return path
 
 
-def prior_weight_at(step: int, steps: int, sac) -> float:
+def prior_weight_at(step: int, steps: int, sac: SACConfig) -> float:
     """The prior penalty's weight at `step`: constant, or linear to `prior_weight_final`."""
     if sac.prior_weight_final is None:
         return sac.prior_weight
