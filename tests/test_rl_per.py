@@ -212,6 +212,18 @@ def test_stage_2_starts_from_the_policy_the_initial_row_evaluates(tmp_path):
     assert learner.model.ent_coef_value() != pytest.approx(1.0)
 
 
+def _fill_replay(lr, n=64):
+    """n random transitions in a learner's replay, enough for one batch."""
+    rng = np.random.default_rng(0)
+    lr.replay.add(
+        rng.normal(size=(n, OBS)).astype(np.float32),
+        rng.uniform(-1, 1, (n, ACT)).astype(np.float32),
+        rng.normal(size=n).astype(np.float32),
+        rng.normal(size=(n, OBS)).astype(np.float32),
+        np.zeros(n, np.float32),
+    )
+
+
 def _actor_params(m):
     return torch.cat([p.detach().flatten().clone() for p in m.actor.parameters()])
 
@@ -244,14 +256,7 @@ def test_stage_2_preset_warms_its_critic_up_only_when_warm_started(tmp_path):
         cfg = TrainConfig(phase="FT", stage=2, steps=10_000, init_from=init_from, sac=small)
         cfg.sac.critic_warmup_steps = 500
         lr = Learner(cfg, tmp_path / name, progress=False)
-        rng = np.random.default_rng(0)
-        lr.replay.add(
-            rng.normal(size=(64, OBS)).astype(np.float32),
-            rng.uniform(-1, 1, (64, ACT)).astype(np.float32),
-            rng.normal(size=64).astype(np.float32),
-            rng.normal(size=(64, OBS)).astype(np.float32),
-            np.zeros(64, np.float32),
-        )
+        _fill_replay(lr)
         return lr
 
     warm = learner(str(path), "warm")
@@ -364,14 +369,7 @@ def test_learner_applies_the_falling_prior_weight_at_each_update(tmp_path):
     }
     cfg = TrainConfig(phase="FT", stage=2, steps=1000, init_from=str(path), sac=sac)
     lr = Learner(cfg, tmp_path / "run", progress=False)
-    rng = np.random.default_rng(0)
-    lr.replay.add(
-        rng.normal(size=(64, OBS)).astype(np.float32),
-        rng.uniform(-1, 1, (64, ACT)).astype(np.float32),
-        rng.normal(size=64).astype(np.float32),
-        rng.normal(size=(64, OBS)).astype(np.float32),
-        np.zeros(64, np.float32),
-    )
+    _fill_replay(lr)
     lr.step = 500
     lr._learn(10)
     assert lr.model.prior_weight == pytest.approx(0.5)

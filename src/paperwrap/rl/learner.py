@@ -193,7 +193,7 @@ class Learner:
 
     def _prior_actor(self, path: Path):
         """A frozen copy of the actor a warm start begins with (fixed dims pinned)."""
-        loaded = load_policy(path / "policy.pt" if path.is_dir() else path)
+        loaded = load_policy(_policy_file(path))
         prior = copy.deepcopy(self.model.policy.actor)
         prior.load_state_dict(loaded.state["actor"])
         pin_fixed_dims(prior, loaded.meta.get("fixed_actions", {}))
@@ -202,8 +202,7 @@ class Learner:
         return prior
 
     def _warm_start(self, path: Path) -> None:
-        if path.is_dir():  # a run dir: its policy.pt
-            path = path / "policy.pt"
+        path = _policy_file(path)
         loaded = load_policy(path)
         if loaded.meta["net_arch"] != list(self.cfg.sac.net_arch):
             raise ValueError(
@@ -519,12 +518,17 @@ class Learner:
         return path
 
 
+def _policy_file(path: Path) -> Path:
+    """`--init-from` names a policy.pt or a run dir holding one."""
+    return path / "policy.pt" if path.is_dir() else path
+
+
 def prior_weight_at(step: int, steps: int, sac: SACConfig) -> float:
     """The prior penalty's weight at `step`: constant, or linear to `prior_weight_final`."""
     if sac.prior_weight_final is None:
         return sac.prior_weight
-    frac = min(1.0, step / max(1, steps))
-    return sac.prior_weight + frac * (sac.prior_weight_final - sac.prior_weight)
+    # The same linear schedule over the run as PER's β.
+    return beta_at(step, steps, sac.prior_weight, sac.prior_weight_final)
 
 
 def train(cfg: TrainConfig, run_dir: Path, **kwargs) -> dict:
