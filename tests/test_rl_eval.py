@@ -137,3 +137,33 @@ def test_best_fixed_keeps_the_force_gain_of_its_row(tmp_path):
     a, best = best_fixed_action("CT1", "medium", sweep, 5, 1)
     assert best["kf"] == -1.0 and a[6:12] == [-1.0] * 6
     assert a[12] == pytest.approx(2 * 6.25 / 25.0 - 1)
+
+
+def test_validation_seeds_are_apart_from_evaluation_and_training(policies, monkeypatch):
+    """Candidates are compared on seeds that neither training nor the reported table use."""
+    import paperwrap.rl.evaluate as ev
+
+    root, sweep = policies
+    seen: dict[bool, set] = {}
+
+    for validation in (False, True):
+        jobs_seen: list = []
+
+        def fake_run(jobs, _workers, jobs_seen=jobs_seen):
+            jobs_seen.extend(jobs)
+            return [("success", 0.0)] * len(jobs)
+
+        monkeypatch.setattr(ev, "_run_jobs", fake_run)
+        res = evaluate_table(
+            root, phases=["CT2"], runs=3, sweep_json=sweep, workers=1, validation=validation
+        )
+        seen[validation] = {seed for _, _, seed, _ in jobs_seen}
+        assert res.get("seeds") == ("validation" if validation else None)
+    assert seen[True].isdisjoint(seen[False])
+    assert min(seen[True]) >= 1.1e9 and max(seen[True]) < ev.EVAL_SEED0
+    assert min(seen[False]) >= ev.EVAL_SEED0
+
+
+def test_validation_is_refused_with_the_ablation():
+    res = CliRunner().invoke(app, ["rl", "eval", "--ablation", "--validation"])
+    assert res.exit_code == 2 and "--validation" in res.output

@@ -137,6 +137,11 @@ def evaluate(
     ablation: bool = typer.Option(False, help="the seed's Table IV on FT-1 and CT1-1"),
     workers: int = typer.Option(2, min=1, help="processes"),
     allow_mismatch: bool = typer.Option(False, help="evaluate policies whose hashes differ"),
+    validation: bool = typer.Option(
+        False,
+        help="validation seeds (from 1.5e9) instead of the evaluation seeds (from 2e9): for "
+        "choosing between candidate policies; report tables without it",
+    ),
     out: Path = typer.Option(Path("runs/rl/eval"), help="output folder"),
     json_out: bool = typer.Option(False, "--json", help="print one JSON object as the last line"),
 ) -> None:
@@ -156,6 +161,9 @@ def evaluate(
     # The ablation's variants share one budget: they live apart from the Table I policies.
     pdir = policy_dir or (default_policy_dir() / "ablation" if ablation else default_policy_dir())
     sel = [p.strip() for p in phases.split(",") if p.strip()]
+    if ablation and validation:
+        typer.echo("error: --validation applies to Tables I and II, not to --ablation", err=True)
+        raise SystemExit(2)
     try:
         if ablation:
             result = ablation_table(
@@ -172,6 +180,7 @@ def evaluate(
                 sweep_runs=sweep_runs,
                 workers=workers,
                 allow_mismatch=allow_mismatch,
+                validation=validation,
             )
     except (PolicyMismatch, FileNotFoundError) as exc:
         typer.echo(f"error: {exc}", err=True)

@@ -1,7 +1,8 @@
 """`paperwrap rl eval`: the seed's Table I protocol (II for thin/thick, IV for the ablation).
 
 Per phase: `runs` runs per subtask on the chosen paper, deterministic (mean) actions, evaluation
-seeds from 2e9 up (training seeds stay below 1.1e9), for
+seeds from 2e9 up (training seeds stay below 1.1e9; ``validation=True`` takes seeds from 1.5e9
+instead, for choosing between candidate policies without looking at the evaluation seeds), for
 
 - ``initial``: the stage-1 policy (position gains learned without paper, force dims at the
   stage-1 constants),
@@ -40,6 +41,9 @@ __all__ = [
 ]
 
 EVAL_SEED0 = 2_000_000_000
+# A third range, apart from training (< 1.1e9) and evaluation (≥ 2e9): candidates are compared
+# here, so that the evaluation seeds only ever report a choice already made.
+VALIDATION_SEED0 = 1_500_000_000
 OUTCOME_KEYS = {
     "success": "success",
     "tear": "tears",
@@ -190,8 +194,13 @@ def evaluate_table(
     sweep_runs: int = 5,
     workers: int = 2,
     allow_mismatch: bool = False,
+    validation: bool = False,
 ) -> dict:
-    """Table I (medium) or II (thin / thick): counts per phase for the three settings."""
+    """Table I (medium) or II (thin / thick): counts per phase for the three settings.
+
+    ``validation``: run on the validation seeds instead of the evaluation seeds.
+    """
+    seed0 = VALIDATION_SEED0 if validation else EVAL_SEED0
     if paper not in ("thin", "medium", "thick"):
         raise ValueError(f"unknown paper '{paper}': use thin, medium or thick")
     settings: dict[str, dict] = {"initial": {}, "trained": {}, "best_fixed": {}}
@@ -210,7 +219,7 @@ def evaluate_table(
         spec = EnvSpec(phase=phase, paper=paper, with_paper=True, nominal=nominal)
         for si, sub in enumerate(phase_subtasks(phase)):
             for r in range(runs):
-                seed = EVAL_SEED0 + 1000 * si + r
+                seed = seed0 + 1000 * si + r
                 for name, actor in (
                     ("initial", str(init)),
                     ("trained", str(trained)),
@@ -230,6 +239,8 @@ def evaluate_table(
             per[sub] = _counts([o for s, o, _ in rows if s == sub])
         mean_f.setdefault(name, {})[phase] = float(np.mean([f for _, _, f in rows]))
     result = {"paper": paper, "nominal": nominal, **settings}
+    if validation:
+        result["seeds"] = "validation"
     if paper != "medium":
         result["mean_f_idl"] = mean_f
     details["mean_f_idl"] = mean_f
