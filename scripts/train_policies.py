@@ -55,6 +55,28 @@ def _row(name: str, options: list[str], steps: int, cfg: dict) -> str:
     return f"| `{name}` | `{opts}` | {steps} | {cfg.get('nominal', '?')} | {hashes} |"
 
 
+def _merged(readme: Path, rows: list[str]) -> list[str]:
+    """``rows`` with the rows of phases not retrained now kept from an existing README.
+
+    A run with ``--phases`` retrains only those phases; the README still lists every committed
+    policy, each phase's rows in FT, CT1, CT2 order.
+    """
+
+    def name(row: str) -> str:
+        return row.split("`")[1]
+
+    old = (
+        [r for r in readme.read_text().splitlines() if r.startswith("| `")]
+        if readme.exists()
+        else []
+    )
+    new = {name(r): r for r in rows}
+    # Old rows in their place (replaced where retrained), then rows new to the README.
+    merged = [new.pop(name(r), r) for r in old] + list(new.values())
+    order = {p: i for i, p in enumerate(STEPS)}
+    return sorted(merged, key=lambda r: order.get(name(r).split("-")[0], len(order)))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--root", type=Path, default=Path("runs/rl-committed"))
@@ -107,7 +129,7 @@ def main() -> None:
         "# Committed policies\n\nTrained by `python scripts/train_policies.py` (seed 0, one Ray "
         "actor, budgets reduced except FT and CT1 stage 2, see docs/rl.md): each is "
         f"{cmd}, in this order. `rl eval` loads them from here by default.\n\n{head}\n"
-        + "\n".join(rows)
+        + "\n".join(_merged(DEST / "README.md", rows))
         + "\n"
     )
     if abl_rows:
@@ -116,7 +138,9 @@ def main() -> None:
             "# Committed ablation policies (Table IV)\n\nThe same budget of stage 2 on the medium "
             "paper for each variant, all from the phase's stage-1 policy, trained by "
             f"`python scripts/train_policies.py`: each is {cmd}. `rl eval --ablation` loads "
-            f"them from here by default.\n\n{head}\n" + "\n".join(abl_rows) + "\n"
+            f"them from here by default.\n\n{head}\n"
+            + "\n".join(_merged(DEST / "ablation" / "README.md", abl_rows))
+            + "\n"
         )
 
 
