@@ -139,6 +139,32 @@ def test_best_fixed_keeps_the_force_gain_of_its_row(tmp_path):
     assert a[12] == pytest.approx(2 * 6.25 / 25.0 - 1)
 
 
+def test_best_fixed_breaks_ties_toward_the_middle_of_the_successful_band(tmp_path):
+    """CT2's sweep succeeds at kp scale 0, 0.25, 0.5 and 1: the pick is 0.25, not the edge 0.
+
+    Rows of another force gain are not neighbours: a succeeding kf = -1 row at 0.5 must not
+    lend 0.75 (between two failures of kf = 0) a margin.
+    """
+
+    def row(kp, success, kf=0.0):
+        return {
+            "subtask": "CT2-1", "paper": "medium", "f_r": 0.0, "kp_scale": kp,
+            "offset_mm": 0.0, "kf": kf, "runs": 3, "success": success, "tear": 1 - success,
+            "wrinkle": 0.0, "no_crease": 0.0, "not_reached": 0.0,
+        }  # fmt: skip
+
+    rows = [row(0.0, 1.0), row(0.25, 1.0), row(0.5, 1.0), row(0.75, 1 / 3), row(1.0, 1.0)]
+    sweep = tmp_path / "sweep.json"
+    sweep.write_text(json.dumps({"f_max": 25.0, "rows": rows}))
+    a, best = best_fixed_action("CT2", "medium", sweep, 5, 1)
+    assert best["kp_scale"] == 0.25 and a[:6] == [pytest.approx(-0.5)] * 6
+    rows = [row(0.5, 0.0), row(0.75, 1.0), row(1.0, 0.0), row(0.25, 1.0, kf=-1.0),
+            row(0.5, 1.0, kf=-1.0), row(0.75, 1.0, kf=-1.0)]  # fmt: skip
+    sweep.write_text(json.dumps({"f_max": 25.0, "rows": rows}))
+    _, best = best_fixed_action("CT2", "medium", sweep, 5, 1)
+    assert (best["kf"], best["kp_scale"]) == (-1.0, 0.5)
+
+
 def test_validation_seeds_are_apart_from_evaluation_and_training(policies, monkeypatch):
     """Candidates are compared on seeds that neither training nor the reported table use."""
     import paperwrap.rl.evaluate as ev

@@ -146,7 +146,8 @@ def best_fixed_action(phase: str, paper: str, sweep_json: Path | None, runs: int
 
     The sweep's subtask of the phase (FT-1, CT1-2 — the top-edge press, chained from the fold —
     and CT2-1), aligned rows; the best row has the most successes, then the fewest tears and
-    wrinkles, then the smaller f_r. Its force gain (`kf`, a sweep axis) is kept with it.
+    wrinkles, then the most successful neighbours on the sweep axis (`_margin`), then the
+    smaller f_r. Its force gain (`kf`, a sweep axis) is kept with it.
     """
     from paperwrap.config.env import EnvConfig
     from paperwrap.envs import DEFAULT_SUBTASK, KIND_PHASE
@@ -166,7 +167,16 @@ def best_fixed_action(phase: str, paper: str, sweep_json: Path | None, runs: int
     rows = [r for r in rows if r["subtask"] == sub and r["paper"] == paper and r["offset_mm"] == 0]
     if not rows:
         raise FileNotFoundError(f"the sweep has no {sub} rows on {paper} paper: run it with them")
-    best = max(rows, key=lambda r: (r["success"], -(r["tear"] + r["wrinkle"]), -r["f_r"]))
+    axis = "kp_scale" if phase == "CT2" else "f_r"
+    best = max(
+        rows,
+        key=lambda r: (
+            r["success"],
+            -(r["tear"] + r["wrinkle"]),
+            _margin(r, rows, axis),
+            -r["f_r"],
+        ),
+    )
     a = np.zeros(13, np.float32)
     a[6:12] = best.get("kf", KF_FIXED)
     if phase == "CT2":
@@ -176,6 +186,21 @@ def best_fixed_action(phase: str, paper: str, sweep_json: Path | None, runs: int
         a[:6] = KP_FIXED
         a[12] = 2.0 * best["f_r"] / EnvConfig().f_max - 1.0
     return a.tolist(), best
+
+
+def _margin(row: dict, rows: list[dict], axis: str) -> float:
+    """Mean success of ``row``'s two neighbours along the sweep ``axis`` (same force gain).
+
+    Breaks ties between equally good rows toward the middle of the band that succeeds: a
+    setting whose neighbours also succeed has margin. The end of the swept range counts as 0,
+    since nothing beyond it was measured (without this, CT2's tie over kp scale 0–1 went to
+    the lowest gain, the band's edge).
+    """
+    same = sorted((r for r in rows if r.get("kf") == row.get("kf")), key=lambda r: r[axis])
+    i = next(k for k, r in enumerate(same) if r is row)
+    left = same[i - 1]["success"] if i > 0 else 0.0
+    right = same[i + 1]["success"] if i + 1 < len(same) else 0.0
+    return 0.5 * (left + right)
 
 
 def _policy_path(pdir: Path, phase: str, stage: int, paper: str, suffix: str = "") -> Path:
