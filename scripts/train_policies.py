@@ -4,11 +4,14 @@
                                      [--phases FT,CT1,CT2] [--skip-ablation] [--reuse-stage1]
 
 The seed's stages for each phase (1: no paper, 2: medium, 3: thin and thick), then the Table IV
-ablation variants, all with seed 0 and one Ray actor, with the budgets below: the seed's stage 2
-for FT and CT1, reduced elsewhere (all of the seed's 50k/30k/30k, 40k/30k/30k and 20k take hours
-on two cores). Each policy, its learning curves and its force-tracking plot are copied to
-src/paperwrap/data/policies/ (ablation/ for Table IV), and each folder's README lists the exact
-command, the budget and the hashes the policy stored.
+ablation variants. Each stage-2 run is followed by `paperwrap rl select`: the snapshot with the
+best outcomes on the validation seeds becomes its policy (stage 3 starts from it). The ablation
+variants are not selected: Table IV compares them at one budget. All are trained with seed 0
+and one Ray actor, with the budgets below: the seed's stage 2 for FT and CT1, reduced elsewhere
+(all of the seed's 50k/30k/30k, 40k/30k/30k and 20k take hours on two cores). Each policy, its
+learning curves and its force-tracking plot are copied to src/paperwrap/data/policies/
+(ablation/ for Table IV), and each folder's README lists the exact command, the budget and the
+hashes the policy stored.
 """
 
 from __future__ import annotations
@@ -40,6 +43,16 @@ def _train(args: list[str]) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def _select(run: Path) -> int:
+    """Install the run's best snapshot on the validation seeds (`rl select`); its step."""
+    cmd = [sys.executable, "-m", "paperwrap.cli", "rl", "select", str(run), "--json"]
+    print("+", " ".join(cmd[1:]), flush=True)
+    out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+    if out.returncode != 0:
+        sys.exit(f"{' '.join(cmd[1:])} failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
+    return int(json.loads(out.stdout.strip().splitlines()[-1])["selected"])
+
+
 def _copy(run: Path, dest: Path) -> dict:
     dest.mkdir(parents=True, exist_ok=True)
     for name in ("policy.pt", "learning_curves.png", "force_tracking.png"):
@@ -48,7 +61,7 @@ def _copy(run: Path, dest: Path) -> dict:
     return json.loads((run / "config.json").read_text())
 
 
-def _row(name: str, options: list[str], steps: int, cfg: dict) -> str:
+def _row(name: str, options: list[str], steps: int | str, cfg: dict) -> str:
     h = cfg.get("hashes", {})
     hashes = " / ".join(str(h.get(k, "?")) for k in ("physics", "env", "il"))
     opts = " ".join(options)
@@ -108,7 +121,10 @@ def main() -> None:
             run = root / name
             if not (a.reuse_stage1 and stage == 1 and (run / "policy.pt").exists()):
                 run = Path(_train(opts).get("run_dir", run))
-            rows.append(_row(name, opts, steps, _copy(run, DEST / name)))
+            budget = str(steps)
+            if stage == 2:  # early stopping: stage 3 and Table I get the validated snapshot
+                budget += f" (step {_select(run)} selected)"
+            rows.append(_row(name, opts, budget, _copy(run, DEST / name)))
         if a.skip_ablation or phase == "CT2":
             continue
         stage1 = root / f"{phase}-stage1" / "policy.pt"

@@ -248,6 +248,12 @@ def test_stage_2_preset_warms_its_critic_up_only_when_warm_started(tmp_path):
     assert preset("CT1", 3, "thin").sac.critic_warmup_steps == 0
     assert preset("FT", 1).sac.prior_weight == 0.0
     assert preset("FT", 2).sac.prior_weight == preset("CT2", 3, "thick").sac.prior_weight > 0
+    # Stage 2's weight is per phase (chosen on validation seeds); CT2's falls to 0 over the run.
+    assert preset("CT1", 2).sac.prior_weight == 0.0
+    ct2 = preset("CT2", 2).sac
+    assert ct2.prior_weight > 0 and ct2.prior_weight_final == 0.0
+    assert preset("FT", 2).sac.prior_weight_final is None
+    assert preset("CT2", 3, "thin").sac.prior_weight_final is None
     m = _model()
     path = save_policy(m, {"net_arch": [32, 32], "fixed_actions": {}}, tmp_path / "p.pt")
     small = {"learning_starts": 0, "batch_size": 32, "net_arch": [32, 32]}

@@ -92,6 +92,31 @@ def train(
         print(json.dumps(summary))
 
 
+@app.command("select")
+def select(
+    run_dir: Path = typer.Argument(..., help="a training run dir with snapshots/<step>/"),
+    runs: int = typer.Option(10, min=1, help="validation runs per subtask of the phase"),
+    workers: int = typer.Option(2, min=1, help="processes"),
+    allow_mismatch: bool = typer.Option(False, help="select among policies whose hashes differ"),
+    json_out: bool = typer.Option(False, "--json", help="print one JSON object as the last line"),
+) -> None:
+    """Choose the run's policy among its snapshots on the validation seeds (early stopping)."""
+    from rich.console import Console
+
+    from paperwrap.rl.evaluate import PolicyMismatch
+    from paperwrap.rl.select import render_selection, select_policy
+
+    try:
+        result = select_policy(run_dir, runs=runs, workers=workers, allow_mismatch=allow_mismatch)
+    except (PolicyMismatch, FileNotFoundError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise SystemExit(2) from None
+    Console().print(render_selection(result))
+    typer.echo(f"{run_dir / 'policy.pt'} is now the snapshot of step {result['selected']}")
+    if json_out:
+        print(json.dumps(result))
+
+
 @app.command()
 def plot(
     run_dir: Path = typer.Argument(..., help="a training run dir"),

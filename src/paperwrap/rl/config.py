@@ -19,6 +19,7 @@ __all__ = [
     "PHASES",
     "STAGE1_FORCE_CONSTANTS",
     "STAGE2_CRITIC_WARMUP",
+    "STAGE2_PRIOR_WEIGHT",
     "STAGE_PRIOR_WEIGHT",
     "STAGE_STEPS",
     "PERConfig",
@@ -43,9 +44,22 @@ STAGE_STEPS = {
 STAGE2_CRITIC_WARMUP = 5_000
 
 # Weight of the penalty for leaving the policy a stage starts from (SACConfig.prior_weight), in
-# the stage-2 and stage-3 presets. Measured on FT stage 2 (15k steps from one stage-1 policy,
+# the stage-3 presets. Measured on FT stage 2 (15k steps from one stage-1 policy,
 # deterministic eval, 40 runs): 16 successes without it, 37 at 0.3, 35 at 1.0 (docs/rl.md).
 STAGE_PRIOR_WEIGHT = 0.3
+# Stage 2's weight per phase: (start, end of a linear fall over the run; None keeps it constant).
+# Chosen on the validation seeds (`rl eval --validation`, 2026-12-16), never on the evaluation
+# seeds; successes / tears + wrinkles of the trained policy, the initial one's in brackets, at
+# 15k steps (FT, CT1 at 1.0) or 12k (CT2) unless a budget is given:
+# - FT (40 runs): 0.3 constant 37 / 1, at 40k 34 / 2 (37 / 2); 0.3 → 0: 2 / 16;
+#   0.3 → 0.1: 25 / 4; 0 at 40k: 24 / 9.
+# - CT1 (80 runs): 0 at 30k: 45 / 24 (40 / 37); 0.3 at 30k: 41 / 32; 1.0: 40 / 35.
+# - CT2 (40 runs): 0.3 → 0: 37 / 3 (32 / 8); 0.3 → 0.1: 35 / 5; 0.3: 34 / 6; 0: 34 / 6.
+STAGE2_PRIOR_WEIGHT: dict[str, tuple[float, float | None]] = {
+    "FT": (0.3, None),
+    "CT1": (0.0, None),
+    "CT2": (0.3, 0.0),
+}
 
 # Stage 1 learns only the position gains; the force part of the action is held at these
 # normalised constants. Chosen before any training and never tuned against a table: the force
@@ -136,9 +150,11 @@ def preset(phase: str, stage: int, paper: str | None = None) -> TrainConfig:
         raise ValueError(f"stage {stage} trains on the medium paper (stage 1 without paper)")
     # Stage 2 frees the force dims that stage 1's critic never saw: it learns them first.
     # Stages 2 and 3 fine-tune the previous stage's policy and are held near it.
+    w0, w1 = {1: (0.0, None), 2: STAGE2_PRIOR_WEIGHT[phase]}.get(stage, (STAGE_PRIOR_WEIGHT, None))
     sac = SACConfig(
         critic_warmup_steps=STAGE2_CRITIC_WARMUP if stage == 2 else 0,
-        prior_weight=STAGE_PRIOR_WEIGHT if stage > 1 else 0.0,
+        prior_weight=w0,
+        prior_weight_final=w1,
     )
     return TrainConfig(
         phase=phase, stage=stage, paper=paper, steps=STAGE_STEPS[stage][phase], sac=sac

@@ -7,6 +7,8 @@ Run directory::
     tb/                    TensorBoard scalars
     checkpoints/<step>/    model.zip (networks + optimisers), replay.npz, state.json
     checkpoints/last       -> the newest complete checkpoint
+    snapshots/<step>/      policy.pt at every checkpoint, all kept (≈ 0.3 MB each): the
+                           candidates `paperwrap rl select` chooses from (rl/select.py)
     policy.pt              the final policy (paperwrap.rl.policy_file)
 
 A checkpoint is written to a temporary folder and renamed, so `kill -9` never leaves a broken
@@ -482,6 +484,7 @@ class Learner:
         final = root / str(self.step)
         if final.exists():
             return final
+        self._snapshot()
         tmp = root / f".tmp-{self.step}"
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir()
@@ -506,6 +509,13 @@ class Learner:
         for old in steps[:-_KEEP_CHECKPOINTS]:
             shutil.rmtree(root / str(old), ignore_errors=True)
         return final
+
+    def _snapshot(self) -> Path:
+        """The policy as it is now, for validation-based selection; written whole or not at all."""
+        path = self.run_dir / "snapshots" / str(self.step) / "policy.pt"
+        tmp = save_policy(self.model, self.meta(), path.with_name(".policy.pt.tmp"))
+        os.replace(tmp, path)
+        return path
 
     def save_final(self) -> Path:
         path = save_policy(self.model, self.meta(), self.run_dir / "policy.pt")
