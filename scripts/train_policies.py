@@ -55,7 +55,7 @@ def _select(run: Path) -> int:
 
 def _copy(run: Path, dest: Path) -> dict:
     dest.mkdir(parents=True, exist_ok=True)
-    for name in ("policy.pt", "learning_curves.png", "force_tracking.png"):
+    for name in ("policy.pt", "learning_curves.png", "force_tracking.png", "selection.json"):
         if (run / name).exists():
             shutil.copy2(run / name, dest / name)
     return json.loads((run / "config.json").read_text())
@@ -144,7 +144,10 @@ def main() -> None:
     (DEST / "README.md").write_text(
         "# Committed policies\n\nTrained by `python scripts/train_policies.py` (seed 0, one Ray "
         "actor, budgets reduced except FT and CT1 stage 2, see docs/rl.md): each is "
-        f"{cmd}, in this order. `rl eval` loads them from here by default.\n\n{head}\n"
+        f"{cmd}, in this order. Each stage-2 run is then `python -m paperwrap.cli rl select "
+        "RUN_DIR`: its best snapshot on the validation seeds is the policy here (the steps "
+        "column names it; `selection.json` beside it has every snapshot's counts). `rl eval` "
+        f"loads them from here by default.\n\n{head}\n"
         + "\n".join(_merged(DEST / "README.md", rows))
         + "\n"
     )
