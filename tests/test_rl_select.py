@@ -1,5 +1,6 @@
 """`rl select`: snapshots at every checkpoint, the best on the validation seeds installed."""
 
+import csv
 import json
 
 import pytest
@@ -73,6 +74,14 @@ def test_select_installs_the_snapshot_that_succeeds_most_on_validation_seeds(
     )
     assert installed["meta"]["selected"]["step"] == 50
     assert json.loads((rd / "selection.json").read_text())["selected"] == 50
+    # The learning curves mark the selected snapshot: at the last episode ended by step 50.
+    from paperwrap.rl.plots import selected_episode
+
+    rows = list(csv.DictReader((rd / "episodes.csv").open()))
+    ep, step = selected_episode(rd, rows)
+    assert step == 50 and (ep == 0 or int(rows[ep - 1]["step"]) <= 50)
+    assert ep == len(rows) or int(rows[ep]["step"]) > 50
+    assert selected_episode(rd, [{"step": "40"}, {"step": "90"}]) == (1, 50)
     # Validation seeds only: never a training seed, never one the tables report.
     assert all(VALIDATION_SEED0 <= s < EVAL_SEED0 for s in seeds)
     # The final policy is not lost: selecting again, with it now best, brings it back.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +40,20 @@ def _plt():
     return plt
 
 
+def selected_episode(run_dir: Path, rows: list[dict]) -> tuple[int, int] | None:
+    """(1-based episode, step) at which the selected snapshot was taken, or None.
+
+    From the run's `selection.json` (`rl select`): the last episode that ended at or before the
+    snapshot's step (0 if none had ended yet).
+    """
+    path = Path(run_dir) / "selection.json"
+    if not path.exists():
+        return None
+    step = int(json.loads(path.read_text())["selected"])
+    done = [i for i, r in enumerate(rows, start=1) if int(r["step"]) <= step]
+    return (done[-1] if done else 0), step
+
+
 def learning_curves(run_dir: Path) -> Path | None:
     """learning_curves.png: EMA of the return and of the steps per episode."""
     run_dir = Path(run_dir)
@@ -49,6 +64,7 @@ def learning_curves(run_dir: Path) -> Path | None:
         rows = list(csv.DictReader(f))
     if not rows:
         return None
+    sel = selected_episode(run_dir, rows)
     ret = np.array([float(r["return"]) for r in rows])
     length = np.array([float(r["length"]) for r in rows])
     ok = [float(r["length"]) for r in rows if r["outcome"] == "success"]
@@ -67,6 +83,12 @@ def learning_curves(run_dir: Path) -> Path | None:
     axes[1].plot(ep, ema(length), color="C3")
     axes[1].set_xlabel("episode")
     axes[1].set_ylabel("steps per episode")
+    if sel is not None:  # the snapshot `rl select` installed as the run's policy
+        ep_sel, step = sel
+        for ax in axes:
+            ax.axvline(ep_sel, color="k", lw=0.8, ls="-.")
+        axes[0].plot([], [], color="k", lw=0.8, ls="-.", label=f"selected: step {step}")
+        axes[0].legend(fontsize=7)
     fig.suptitle(run_dir.name, fontsize=9)
     fig.tight_layout()
     out = run_dir / "learning_curves.png"

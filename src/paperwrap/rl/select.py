@@ -103,6 +103,9 @@ def select_policy(
     torch.save(state, tmp)
     shutil.move(tmp, run_dir / "policy.pt")
     (run_dir / "selection.json").write_text(json.dumps(result, indent=2))
+    from paperwrap.rl.plots import learning_curves
+
+    learning_curves(run_dir)  # redrawn with the selected step marked
     return result
 
 
