@@ -149,7 +149,8 @@ def preset(phase: str, stage: int, paper: str | None = None) -> TrainConfig:
     if stage in (1, 2) and paper != "medium":
         raise ValueError(f"stage {stage} trains on the medium paper (stage 1 without paper)")
     # Stage 2 frees the force dims that stage 1's critic never saw: it learns them first.
-    # Stages 2 and 3 fine-tune the previous stage's policy and are held near it.
+    # Stages 2 and 3 fine-tune the previous stage's policy, held near it by the prior penalty
+    # (stage 2's weight per phase: CT1 is not held, CT2's hold fades over the run).
     w0, w1 = {1: (0.0, None), 2: STAGE2_PRIOR_WEIGHT[phase]}.get(stage, (STAGE_PRIOR_WEIGHT, None))
     sac = SACConfig(
         critic_warmup_steps=STAGE2_CRITIC_WARMUP if stage == 2 else 0,

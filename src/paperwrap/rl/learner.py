@@ -9,7 +9,8 @@ Run directory::
     checkpoints/last       -> the newest complete checkpoint
     snapshots/<step>/      policy.pt at every checkpoint, all kept (≈ 0.3 MB each): the
                            candidates `paperwrap rl select` chooses from (rl/select.py)
-    policy.pt              the final policy (paperwrap.rl.policy_file)
+    policy.pt              the final policy (paperwrap.rl.policy_file); after `rl select`, the
+                           snapshot chosen on the validation seeds
 
 A checkpoint is written to a temporary folder and renamed, so `kill -9` never leaves a broken
 `last`: resuming loses at most one checkpoint interval. With one actor (or none) and the same
