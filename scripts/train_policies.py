@@ -34,23 +34,23 @@ ABLATION_STEPS = 9000
 COMMON = ["--seed", "0", "--actors", "1", "--no-progress", "--json"]
 
 
-def _train(args: list[str]) -> dict:
-    cmd = [sys.executable, "-m", "paperwrap.cli", "rl", "train", *args]
+def _cli(args: list[str]) -> dict:
+    """Run `python -m paperwrap.cli ARGS`; its last stdout line, parsed as JSON."""
+    cmd = [sys.executable, "-m", "paperwrap.cli", *args]
     print("+", " ".join(cmd[1:]), flush=True)
     out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
-    if out.returncode != 0:  # show why: the run's own error is in its stderr
+    if out.returncode != 0:  # show why: the command's own error is in its stderr
         sys.exit(f"{' '.join(cmd[1:])} failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def _train(args: list[str]) -> dict:
+    return _cli(["rl", "train", *args])
+
+
 def _select(run: Path) -> int:
     """Install the run's best snapshot on the validation seeds (`rl select`); its step."""
-    cmd = [sys.executable, "-m", "paperwrap.cli", "rl", "select", str(run), "--json"]
-    print("+", " ".join(cmd[1:]), flush=True)
-    out = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
-    if out.returncode != 0:
-        sys.exit(f"{' '.join(cmd[1:])} failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
-    return int(json.loads(out.stdout.strip().splitlines()[-1])["selected"])
+    return int(_cli(["rl", "select", str(run), "--json"])["selected"])
 
 
 def _copy(run: Path, dest: Path) -> dict:

@@ -44,6 +44,13 @@ EVAL_SEED0 = 2_000_000_000
 # A third range, apart from training (< 1.1e9) and evaluation (≥ 2e9): candidates are compared
 # here, so that the evaluation seeds only ever report a choice already made.
 VALIDATION_SEED0 = 1_500_000_000
+
+
+def trial_seed(seed0: int, subtask_index: int, run: int) -> int:
+    """Seed of run ``run`` of a phase's subtask ``subtask_index``, counted from ``seed0``."""
+    return seed0 + 1000 * subtask_index + run
+
+
 OUTCOME_KEYS = {
     "success": "success",
     "tear": "tears",
@@ -244,7 +251,7 @@ def evaluate_table(
         spec = EnvSpec(phase=phase, paper=paper, with_paper=True, nominal=nominal)
         for si, sub in enumerate(phase_subtasks(phase)):
             for r in range(runs):
-                seed = seed0 + 1000 * si + r
+                seed = trial_seed(seed0, si, r)
                 for name, actor in (
                     ("initial", str(init)),
                     ("trained", str(trained)),

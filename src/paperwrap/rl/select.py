@@ -17,7 +17,7 @@ has Ape-X actors and scores by the table's outcome counts, not by return.
 from __future__ import annotations
 
 import json
-import shutil
+import os
 from pathlib import Path
 
 import torch
@@ -29,6 +29,7 @@ from paperwrap.rl.evaluate import (
     _counts,
     _run_jobs,
     _spec_items,
+    trial_seed,
 )
 
 __all__ = ["select_policy", "snapshots"]
@@ -37,15 +38,13 @@ __all__ = ["select_policy", "snapshots"]
 def snapshots(run_dir: Path) -> dict[int, Path]:
     """{step: policy.pt} of a run's snapshots, in step order."""
     root = Path(run_dir) / "snapshots"
-    found = (
-        {
-            int(p.name): p / "policy.pt"
-            for p in root.iterdir()
-            if p.name.isdigit() and (p / "policy.pt").exists()
-        }
-        if root.is_dir()
-        else {}
-    )
+    if not root.is_dir():
+        return {}
+    found = {
+        int(p.name): p / "policy.pt"
+        for p in root.iterdir()
+        if p.name.isdigit() and (p / "policy.pt").exists()
+    }
     return dict(sorted(found.items()))
 
 
@@ -68,15 +67,17 @@ def select_policy(
             f"{run_dir} has no snapshots/<step>/policy.pt: train it with this version of "
             "`paperwrap rl train` (each checkpoint writes one), then select"
         )
-    metas = {step: _checked(path, allow_mismatch) for step, path in cands.items()}
-    meta = metas[max(cands)]
+    for path in cands.values():  # refuse a run trained on another cell, as rl eval does
+        meta = _checked(path, allow_mismatch)  # the last one's phase, paper, nominal stay
     phase, paper = meta["phase"], meta["paper"]
     spec = EnvSpec(phase=phase, paper=paper, with_paper=True, nominal=meta["nominal"])
     jobs, keys = [], []
     for step, path in cands.items():
         for si, sub in enumerate(phase_subtasks(phase)):
             for r in range(runs):
-                jobs.append((_spec_items(spec), sub, VALIDATION_SEED0 + 1000 * si + r, str(path)))
+                jobs.append(
+                    (_spec_items(spec), sub, trial_seed(VALIDATION_SEED0, si, r), str(path))
+                )
                 keys.append(step)
     outcomes = [o for o, _ in _run_jobs(jobs, workers)]
     counts = {
@@ -101,7 +102,7 @@ def select_policy(
     }
     tmp = run_dir / ".policy.pt.tmp"
     torch.save(state, tmp)
-    shutil.move(tmp, run_dir / "policy.pt")
+    os.replace(tmp, run_dir / "policy.pt")
     (run_dir / "selection.json").write_text(json.dumps(result, indent=2))
     from paperwrap.rl.plots import learning_curves
 
