@@ -4,7 +4,12 @@ Runs, in one process and one run, the scripted fold and press in the scene build
 scenes (paper state read every policy step, rendering off) and the same arm motion in the cell
 without paper as the robot-only limit. Ratios between them are what to compare across machines.
 
-    python benchmarks/sim_speed.py [--json] [--repeats N]
+    python benchmarks/sim_speed.py [--json] [--repeats N] [--sheet JSON ...]
+
+`--sheet '{"spacing_along_fold": 0.09}'` also times the fold and press on another mesh (any
+SheetConfig fields), in the same run, as a ratio against the default mesh: what a coarser
+sheet would buy. Whether it keeps the premise is a separate check (tests/test_premise.py with
+PAPERWRAP_PREMISE_SHEET, docs/cell.md).
 """
 
 from __future__ import annotations
@@ -95,7 +100,15 @@ def main() -> None:
     ap.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--material", default="medium")
+    ap.add_argument(
+        "--sheet",
+        action="append",
+        default=[],
+        metavar="JSON",
+        help="also time this mesh (SheetConfig fields as JSON); repeatable",
+    )
     args = ap.parse_args()
+    alternatives = [json.loads(s) for s in args.sheet]
     cfg = CellConfig(material=args.material, robot={"base_position": BASE})
     robot = robot_only_speed(cfg, args.repeats)
     fold = scene_speed(cfg, "fold", args.repeats)
@@ -111,6 +124,18 @@ def main() -> None:
         "press": press,
         "goal_x_realtime": 15.0,
     }
+    meshes = []
+    for sheet in alternatives:
+        alt = CellConfig(material=args.material, robot={"base_position": BASE}, sheet=sheet)
+        row = {"sheet": sheet}
+        for k, base in (("fold", fold), ("press", press)):
+            r = scene_speed(alt, k, args.repeats)
+            row[k] = r
+            row[f"{k}_x_realtime"] = r["x_realtime"]
+            row[f"{k}_over_default_mesh"] = r["x_realtime"] / base["x_realtime"]
+        meshes.append(row)
+    if meshes:
+        out["meshes"] = meshes
     print(
         f"dt {cfg.physics.timestep * 1e3:.0f} ms, {cfg.physics.substeps} substeps per policy step"
     )
@@ -120,6 +145,17 @@ def main() -> None:
             f"{k:5s} + paper   {r['x_realtime']:6.1f} x realtime  ({r['vertices']} vertices, "
             f"{r['dof']} dof, {r['mean_contacts']:.1f} contacts/step, mj_step "
             f"{r['physics_ms_per_step']:.2f} ms = {100 * r['physics_share_of_wall']:.0f} % of wall)"
+        )
+    for row in meshes:
+        print(
+            f"sheet {json.dumps(row['sheet'])}: "
+            + ", ".join(
+                f"{k} {row[k]['x_realtime']:.1f} x realtime "
+                f"({row[f'{k}_over_default_mesh']:.2f}x the default mesh), "
+                f"{row[k]['vertices']} vertices, "
+                f"{row[k]['mean_contacts']:.0f} contacts"
+                for k in ("fold", "press")
+            )
         )
     if args.json:
         print(json.dumps(out))

@@ -2,9 +2,15 @@
 
 Each test runs the real cell (the same mesh, dt and contacts the robot learns in) on a short
 scripted scene and reads the outcome off the simulated sheet.
+
+`PAPERWRAP_PREMISE_SHEET` (a JSON object of SheetConfig fields) runs the same checks on another
+mesh, e.g. '{"spacing_along_fold": 0.09}' for the speed/mesh study of docs/cell.md. Only the
+default mesh is calibrated, so the calibration checks fail on any other `spacing_fine`.
 """
 
+import json
 import math
+import os
 
 import pytest
 
@@ -12,13 +18,15 @@ from paperwrap.config import MATERIAL_PRESETS, CellConfig, SheetConfig
 from paperwrap.sim import PaperCell, ScriptedParams, run_scripted
 from paperwrap.sim.calibration import _key, bend_onset_angle, load_calibration
 
+SHEET = SheetConfig(**json.loads(os.environ.get("PAPERWRAP_PREMISE_SHEET", "{}")))
+
 
 def _cells(kind):
     cache = {}
 
     def get(material):
         if material not in cache:
-            cache[material] = PaperCell(CellConfig(material=material), kind)
+            cache[material] = PaperCell(CellConfig(material=material, sheet=SHEET), kind)
         return cache[material]
 
     return get
@@ -30,7 +38,7 @@ press_cell = _cells("press")
 
 def test_committed_calibration_matches_a_fresh_measurement():
     cal = load_calibration()
-    spacing = SheetConfig().spacing_fine
+    spacing = SHEET.spacing_fine
     mat = MATERIAL_PRESETS["medium"]
     onset = bend_onset_angle(mat, spacing, cal.bend[_key(mat, spacing)])
     target = 2 * mat.yield_strain * spacing / mat.thickness
@@ -39,7 +47,7 @@ def test_committed_calibration_matches_a_fresh_measurement():
 
 def test_thick_paper_yields_at_a_smaller_fold_angle_than_thin():
     cal = load_calibration()
-    spacing = SheetConfig().spacing_fine
+    spacing = SHEET.spacing_fine
     onsets = {
         k: bend_onset_angle(m, spacing, cal.bend[_key(m, spacing)])
         for k, m in MATERIAL_PRESETS.items()
@@ -49,7 +57,7 @@ def test_thick_paper_yields_at_a_smaller_fold_angle_than_thin():
 
 def test_tear_threshold_tracks_published_strength():
     cal = load_calibration()
-    spacing = SheetConfig().spacing_fine
+    spacing = SHEET.spacing_fine
     thr = {k: cal.tear_tension(m, spacing) for k, m in MATERIAL_PRESETS.items()}
     assert thr["thin"] < thr["medium"] < thr["thick"]
     for k, m in MATERIAL_PRESETS.items():

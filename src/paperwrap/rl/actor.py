@@ -37,7 +37,15 @@ def make_policy(net_arch: list[int]):
 class Collector:
     """Steps a phase's environments with the latest policy copy; keeps episodes across chunks."""
 
-    def __init__(self, spec: EnvSpec, seed: int, net_arch: list[int], gamma: float) -> None:
+    def __init__(
+        self,
+        spec: EnvSpec,
+        seed: int,
+        net_arch: list[int],
+        gamma: float,
+        explore_sigma: float = 0.0,
+        explore_period: int = 0,
+    ) -> None:
         torch.set_num_threads(1)  # one core per actor: the learner and the other actors keep theirs
         self.seed = seed
         self.envs = PhaseEnvs(spec, seed)
@@ -47,6 +55,10 @@ class Collector:
         self.ent_coef = 0.0
         self.has_weights = False
         self.rng = np.random.default_rng(seed)
+        # rl.config.ExplorationConfig: an offset held over `explore_period` steps (0: episode).
+        self.explore_sigma = float(explore_sigma)
+        self.explore_period = int(explore_period)
+        self.offset = np.zeros(13, np.float32)
         self.timing: dict[str, float] = {"env": 0.0, "policy": 0.0}
         torch.manual_seed(seed)
         self._start()
@@ -64,6 +76,11 @@ class Collector:
         self.subtask, self.env, self.obs = self.envs.next_episode()
         self.ep_return, self.ep_len = 0.0, 0
         self.ep_force: list[float] = []
+        self._new_offset()
+
+    def _new_offset(self) -> None:
+        if self.explore_sigma > 0:
+            self.offset = self.rng.normal(0.0, self.explore_sigma, 13).astype(np.float32)
 
     def set_weights(self, state: dict, ent_coef: float) -> None:
         self.policy.load_state_dict(state)
@@ -84,6 +101,9 @@ class Collector:
             else:
                 with torch.no_grad():
                     a, _ = self.policy.predict(self.obs, deterministic=False)
+                if self.explore_period and self.ep_len and self.ep_len % self.explore_period == 0:
+                    self._new_offset()
+                a = a + self.offset
             t1 = time.perf_counter()
             applied = self.env.actions.apply_mask(np.clip(a, -1.0, 1.0)).astype(np.float32)
             nobs, r, term, trunc, info = self.env.step(applied)

@@ -22,6 +22,7 @@ __all__ = [
     "STAGE2_PRIOR_WEIGHT",
     "STAGE_PRIOR_WEIGHT",
     "STAGE_STEPS",
+    "ExplorationConfig",
     "PERConfig",
     "SACConfig",
     "TrainConfig",
@@ -108,6 +109,23 @@ class PERConfig(_Strict):
     sampler: Literal["cpprb", "seeded"] = "cpprb"
 
 
+class ExplorationConfig(_Strict):
+    """Exploration the actors add on top of SAC's own sampling (the learner never sees it).
+
+    SAC samples a fresh Gaussian every policy step. The force loop integrates the target force
+    and the gains over seconds, so independent per-step noise averages out before it moves the
+    tool: the critic sees almost no episode that pulls at another f_r than the policy's and
+    cannot learn what f_r does. An offset that holds for ``period`` steps (0: the whole
+    episode) makes such episodes. SAC's critic learns off-policy, so behaviour data from a
+    perturbed policy is valid (Ape-X gives each actor its own exploration, too).
+    """
+
+    # Std of the offset per free action dim, in normalised units (f_r: 1 = 12.5 N; gains: 1 =
+    # half their log range); 0 turns it off.
+    sigma: float = Field(default=0.0, ge=0, le=1.0)
+    period: int = Field(default=0, ge=0)  # env steps between new offsets; 0: one per episode
+
+
 class TrainConfig(_Strict):
     phase: Literal["FT", "CT1", "CT2"] = "FT"
     stage: Literal[1, 2, 3] = 1
@@ -124,6 +142,7 @@ class TrainConfig(_Strict):
     position_only: bool = False  # keep the stage-1 force constants (the ablation)
     sac: SACConfig = SACConfig()
     per: PERConfig = PERConfig()
+    explore: ExplorationConfig = ExplorationConfig()
 
     def fixed_actions(self) -> dict[int, float]:
         """Fixed action dims: stage 1 and the position-only ablation hold the force part."""

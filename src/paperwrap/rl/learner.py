@@ -248,9 +248,7 @@ class Learner:
     def _start_actors(self) -> None:
         n = self.cfg.actors
         if n == 0:
-            self.local = Collector(
-                self.spec, self._actor_seed(0), self.cfg.sac.net_arch, self.cfg.sac.gamma
-            )
+            self.local = Collector(self.spec, self._actor_seed(0), *self._collector_args())
             self.handles = []
             return
         import ray
@@ -267,9 +265,11 @@ class Learner:
         self.handles = [self._new_actor(i) for i in range(n)]
 
     def _new_actor(self, i: int):
-        return self.remote_cls.remote(
-            self.spec, self._actor_seed(i), self.cfg.sac.net_arch, self.cfg.sac.gamma
-        )
+        return self.remote_cls.remote(self.spec, self._actor_seed(i), *self._collector_args())
+
+    def _collector_args(self) -> tuple:
+        c = self.cfg
+        return c.sac.net_arch, c.sac.gamma, c.explore.sigma, c.explore.period
 
     def actor_pid(self, i: int) -> int:
         import ray
