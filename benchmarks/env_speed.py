@@ -2,6 +2,10 @@
 
 Full paper physics, hybrid control, IK, safety and reward; resets and the end-of-episode
 settling are timed apart. Compare the ratio to the 20 Hz policy rate (1 policy step = 50 ms).
+The same envs without paper (`paper=False`, the cell of training stage 1) run in the same run
+as the baseline. Each row also gives the time inside `mujoco.mj_step` per policy step and the
+rate that physics alone would allow (`physics_cap_steps_per_s`): what no Python-side speed-up
+can beat.
 
     python benchmarks/env_speed.py [--json] [--steps N]
 """
@@ -15,23 +19,40 @@ import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
+import mujoco
 import numpy as np
 
 from paperwrap.envs import PaperWrapEnv
 
 PHASES = {"FT": "fold", "CT1": "press", "CT2": "pinch"}
 
+# Time spent in MuJoCo's step: the cell calls `mujoco.mj_step`, so a wrapper here sees every
+# physics step (MjData's own timers restart at each reset).
+_MJ_STEP = mujoco.mj_step
+_PHYSICS = {"s": 0.0}
 
-def measure(kind: str, steps: int, seed: int = 0) -> dict:
-    env = PaperWrapEnv(kind, config={"max_steps": 400})
+
+def _timed_mj_step(m, d, *args) -> None:
+    t0 = time.perf_counter()
+    _MJ_STEP(m, d, *args)
+    _PHYSICS["s"] += time.perf_counter() - t0
+
+
+mujoco.mj_step = _timed_mj_step
+
+
+def measure(kind: str, steps: int, seed: int = 0, paper: bool = True) -> dict:
+    env = PaperWrapEnv(kind, config={"max_steps": 400}, paper=paper)
     rng = np.random.default_rng(seed)
     step_time = reset_time = 0.0
     n = episodes = 0
     t0 = time.perf_counter()
     env.reset(seed=seed)
     reset_time += time.perf_counter() - t0
+    physics = 0.0
     while n < steps:
         a = rng.uniform(-1, 1, 13).astype(np.float32)
+        p0 = _PHYSICS["s"]
         t0 = time.perf_counter()
         _, _, term, trunc, _ = env.step(a)
         dt = time.perf_counter() - t0
@@ -44,12 +65,17 @@ def measure(kind: str, steps: int, seed: int = 0) -> dict:
             reset_time += time.perf_counter() - t0
         else:
             step_time += dt
+            physics += _PHYSICS["s"] - p0
     env.close()
+    timed = n - episodes
     return {
-        "steps_per_s": (n - episodes) / step_time,
-        "x_realtime": (n - episodes) / step_time * 0.05,
+        "steps_per_s": timed / step_time,
+        "x_realtime": timed / step_time * 0.05,
         "episodes": episodes,
         "reset_and_finish_s_per_episode": reset_time / max(episodes, 1),
+        "physics_ms_per_step": 1e3 * physics / timed,
+        "physics_share": physics / step_time,
+        "physics_cap_steps_per_s": timed / physics,
     }
 
 
@@ -59,13 +85,23 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300)
     args = ap.parse_args()
     results = {ph: measure(kind, args.steps) for ph, kind in PHASES.items()}
-    for ph, r in results.items():
-        print(
-            f"{ph:4s} {r['steps_per_s']:6.1f} policy steps/s ({r['x_realtime']:4.1f}x realtime), "
-            f"{r['episodes']} episodes, {r['reset_and_finish_s_per_episode']:.2f} s reset+finish"
-        )
+    robot = {ph: measure(kind, args.steps, paper=False) for ph, kind in PHASES.items()}
+    for label, rows in (("with paper", results), ("robot only", robot)):
+        for ph, r in rows.items():
+            print(
+                f"{ph:4s} {label}: {r['steps_per_s']:6.1f} policy steps/s "
+                f"({r['x_realtime']:4.1f}x realtime), mj_step {r['physics_ms_per_step']:.2f} ms "
+                f"per step ({100 * r['physics_share']:.0f} %, physics alone caps at "
+                f"{r['physics_cap_steps_per_s']:.0f}/s), {r['episodes']} episodes, "
+                f"{r['reset_and_finish_s_per_episode']:.2f} s reset+finish"
+            )
     out = {ph: r["steps_per_s"] for ph, r in results.items()}
+    out["robot_only"] = {ph: r["steps_per_s"] for ph, r in robot.items()}
+    out["ratio_to_robot_only"] = {
+        ph: results[ph]["steps_per_s"] / robot[ph]["steps_per_s"] for ph in results
+    }
     out["details"] = results
+    out["robot_only_details"] = robot
     out["goal_steps_per_s"] = 200.0
     if args.json:
         print(json.dumps(out))
