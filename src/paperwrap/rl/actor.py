@@ -45,13 +45,20 @@ class Collector:
         gamma: float,
         explore_sigma: float = 0.0,
         explore_period: int = 0,
+        action_repeat: int = 1,
     ) -> None:
         torch.set_num_threads(1)  # one core per actor: the learner and the other actors keep theirs
         self.seed = seed
         self.envs = PhaseEnvs(spec, seed)
         self.policy = make_policy(net_arch)
         self.policy.set_training_mode(False)
+        # rl.config.TrainConfig.action_repeat: one decision holds for `action_repeat` env steps
+        # and is stored as one transition with the discounted sum of their rewards; the critic
+        # then bootstraps with gamma ** action_repeat.
+        self.repeat = int(action_repeat)
         self.gamma = gamma
+        self.decision_gamma = gamma**self.repeat
+        self._held: dict | None = None  # the decision being held: its obs, action, reward so far
         self.ent_coef = 0.0
         self.has_weights = False
         self.rng = np.random.default_rng(seed)
@@ -92,32 +99,45 @@ class Collector:
         self.set_weights(*packed)
 
     def collect(self, n_steps: int, random: bool) -> dict:
-        """n_steps transitions (o, a, r, o', terminated), their priorities, finished episodes."""
+        """Transitions (o, a, r, o', terminated) of n_steps env steps, priorities, episodes.
+
+        With ``action_repeat`` k > 1 a transition spans k env steps (fewer at an episode's
+        end); a decision still being held when the chunk ends goes out with the next chunk.
+        """
         obs_b, act_b, rew_b, nobs_b, done_b, episodes = [], [], [], [], [], []
         for _ in range(n_steps):
             t0 = time.perf_counter()
-            if random or not self.has_weights:
-                a = self.rng.uniform(-1.0, 1.0, 13).astype(np.float32)
-            else:
-                with torch.no_grad():
-                    a, _ = self.policy.predict(self.obs, deterministic=False)
-                if self.explore_period and self.ep_len and self.ep_len % self.explore_period == 0:
-                    self._new_offset()
-                a = a + self.offset
+            if self._held is None:
+                if random or not self.has_weights:
+                    a = self.rng.uniform(-1.0, 1.0, 13).astype(np.float32)
+                else:
+                    with torch.no_grad():
+                        a, _ = self.policy.predict(self.obs, deterministic=False)
+                    period = self.explore_period
+                    if period and self.ep_len and self.ep_len % period == 0:
+                        self._new_offset()
+                    a = a + self.offset
+                applied = self.env.actions.apply_mask(np.clip(a, -1.0, 1.0)).astype(np.float32)
+                self._held = {"obs": self.obs, "act": applied, "rew": 0.0, "disc": 1.0, "n": 0}
+            held = self._held
             t1 = time.perf_counter()
-            applied = self.env.actions.apply_mask(np.clip(a, -1.0, 1.0)).astype(np.float32)
-            nobs, r, term, trunc, info = self.env.step(applied)
+            nobs, r, term, trunc, info = self.env.step(held["act"])
             self.timing["policy"] += t1 - t0
             self.timing["env"] += time.perf_counter() - t1
-            obs_b.append(self.obs)
-            act_b.append(applied)
-            rew_b.append(r)
-            nobs_b.append(nobs)
-            done_b.append(float(term))  # a truncation is not terminal: bootstrap through it
+            held["rew"] += held["disc"] * r
+            held["disc"] *= self.gamma
+            held["n"] += 1
             self.ep_return += r
             self.ep_len += 1
             self.ep_force.append(float(np.linalg.norm(info["f_idl"])))
             self.obs = nobs
+            if held["n"] == self.repeat or term or trunc:
+                obs_b.append(held["obs"])
+                act_b.append(held["act"])
+                rew_b.append(held["rew"])
+                nobs_b.append(nobs)
+                done_b.append(float(term))  # a truncation is not terminal: bootstrap through it
+                self._held = None
             if term or trunc:
                 episodes.append(
                     {
@@ -134,12 +154,14 @@ class Collector:
             "act": np.asarray(act_b, np.float32),
             "rew": np.asarray(rew_b, np.float32),
             "next_obs": np.asarray(nobs_b, np.float32),
-            "done": np.asarray(done_b, np.float32),
+            "done": np.asarray(done_b, np.float32).reshape(-1),
             "episodes": episodes,
             "priorities": None,
+            "env_steps": n_steps,
         }
         t2 = time.perf_counter()
-        if self.has_weights:
+        n_out = len(rew_b)
+        if self.has_weights and n_out:
             t = {k: torch.as_tensor(out[k]) for k in ("obs", "act", "rew", "next_obs", "done")}
             batch = PERSamples(
                 observations=t["obs"],
@@ -147,11 +169,11 @@ class Collector:
                 next_observations=t["next_obs"],
                 dones=t["done"].reshape(-1, 1),
                 rewards=t["rew"].reshape(-1, 1),
-                weights=torch.ones(n_steps, 1),
-                indexes=np.zeros(n_steps, np.int64),
+                weights=torch.ones(n_out, 1),
+                indexes=np.zeros(n_out, np.int64),
             )
             out["priorities"] = td_errors(
-                self.policy, self.ent_coef, self.gamma, batch, self.env.actions.fixed
+                self.policy, self.ent_coef, self.decision_gamma, batch, self.env.actions.fixed
             ).numpy()
         self.timing["priorities"] = self.timing.get("priorities", 0.0) + time.perf_counter() - t2
         return out
@@ -164,7 +186,7 @@ class Collector:
         steps = 0
         self.timing = {"env": 0.0, "policy": 0.0}
         while time.perf_counter() - t0 < seconds:
-            steps += len(self.collect(chunk, random=False)["rew"])
+            steps += self.collect(chunk, random=False)["env_steps"]
         return {"steps": steps, "elapsed": time.perf_counter() - t0, **self.timing}
 
     def close(self) -> None:

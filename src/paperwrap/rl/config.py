@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from paperwrap.envs.actions import F_R_INDEX
 
@@ -136,6 +136,11 @@ class TrainConfig(_Strict):
     actors: int = Field(default=0, ge=0)  # 0: collect in the learner's process
     envs_per_actor: int = Field(default=1, ge=1)
     chunk_steps: int = Field(default=50, ge=1)  # env steps an actor sends per message
+    # Env steps one policy decision holds (1: the seed's, a new action every 20 Hz step). The
+    # force loop integrates f_r and the gains, so one step's action barely moves the outcome;
+    # a held decision carries k steps' worth of it. One transition per decision, discounted
+    # by sac.gamma ** action_repeat; evaluation holds the policy's actions the same way.
+    action_repeat: int = Field(default=1, ge=1, le=50)
     weight_refresh_steps: int = Field(default=200, ge=1)  # learner steps between policy pushes
     checkpoint_every: int = Field(default=5_000, ge=1)
     init_from: str | None = None  # policy or checkpoint of the previous stage
@@ -143,6 +148,15 @@ class TrainConfig(_Strict):
     sac: SACConfig = SACConfig()
     per: PERConfig = PERConfig()
     explore: ExplorationConfig = ExplorationConfig()
+
+    @model_validator(mode="after")
+    def _repeat_fits_a_chunk(self) -> TrainConfig:
+        if self.action_repeat > self.chunk_steps:
+            raise ValueError(
+                f"action_repeat ({self.action_repeat}) must not exceed chunk_steps "
+                f"({self.chunk_steps}): every chunk must close at least one decision"
+            )
+        return self
 
     def fixed_actions(self) -> dict[int, float]:
         """Fixed action dims: stage 1 and the position-only ablation hold the force part."""

@@ -107,9 +107,13 @@ def _episode(job: tuple) -> tuple[str, float]:
     pol = _policy(actor) if isinstance(actor, str) else None
     const = None if pol else np.asarray(actor, np.float32)
     forces = []
+    repeat = pol.action_repeat if pol else 1
+    t = 0
     while True:
-        a = pol.act(obs) if pol else const
+        if t % repeat == 0:  # a policy trained with action_repeat k decides every k steps
+            a = pol.act(obs) if pol else const
         obs, _, term, trunc, info = env.step(a)
+        t += 1
         forces.append(float(np.linalg.norm(info["f_idl"])))
         if term or trunc:
             return info["outcome"], float(np.mean(forces))

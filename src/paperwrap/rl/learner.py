@@ -122,7 +122,7 @@ class Learner:
             learning_rate=s.learning_rate,
             buffer_size=1,  # SB3's own buffer is replaced by the PrioritizedReplay
             batch_size=s.batch_size,
-            gamma=s.gamma,
+            gamma=s.gamma**self.cfg.action_repeat,  # one transition spans action_repeat steps
             tau=s.tau,
             ent_coef=s.ent_coef,
             policy_kwargs={"net_arch": list(s.net_arch)},
@@ -269,7 +269,7 @@ class Learner:
 
     def _collector_args(self) -> tuple:
         c = self.cfg
-        return c.sac.net_arch, c.sac.gamma, c.explore.sigma, c.explore.period
+        return c.sac.net_arch, c.sac.gamma, c.explore.sigma, c.explore.period, c.action_repeat
 
     def actor_pid(self, i: int) -> int:
         import ray
@@ -338,15 +338,16 @@ class Learner:
                 else:
                     n = min(cfg.chunk_steps, cfg.steps - self.step)
                     chunk, i = self.local.collect(n, not self._use_policy()), 0
-                n = len(chunk["rew"])
-                self.replay.add(
-                    chunk["obs"],
-                    chunk["act"],
-                    chunk["rew"],
-                    chunk["next_obs"],
-                    chunk["done"],
-                    chunk["priorities"],
-                )
+                n = chunk.get("env_steps", len(chunk["rew"]))
+                if len(chunk["rew"]):
+                    self.replay.add(
+                        chunk["obs"],
+                        chunk["act"],
+                        chunk["rew"],
+                        chunk["next_obs"],
+                        chunk["done"],
+                        chunk["priorities"],
+                    )
                 self.step += n
                 bar.update(n)
                 for ep in chunk["episodes"]:
@@ -355,7 +356,7 @@ class Learner:
                     self._log_episode(ep)
                 if chunk["episodes"]:
                     episodes_out.flush()
-                self._learn(n)
+                self._learn(len(chunk["rew"]))  # UTD counts stored transitions (decisions)
                 if (
                     not self.handles
                     and self._use_policy()

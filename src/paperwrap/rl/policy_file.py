@@ -38,6 +38,11 @@ class LoadedPolicy:
     meta: dict
     state: dict
 
+    @property
+    def action_repeat(self) -> int:
+        """Env steps each action holds (TrainConfig.action_repeat; 1 for older policies)."""
+        return int(self.meta.get("train", {}).get("action_repeat", 1))
+
     def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
         with torch.no_grad():
             a, _ = self.policy.predict(obs, deterministic=deterministic)
