@@ -4,12 +4,13 @@ Runs, in one process and one run, the scripted fold and press in the scene build
 scenes (paper state read every policy step, rendering off) and the same arm motion in the cell
 without paper as the robot-only limit. Ratios between them are what to compare across machines.
 
-    python benchmarks/sim_speed.py [--json] [--repeats N] [--sheet JSON ...]
+    python benchmarks/sim_speed.py [--json] [--repeats N] [--cell JSON ...]
 
-`--sheet '{"spacing_along_fold": 0.09}'` also times the fold and press on another mesh (any
-SheetConfig fields), in the same run, as a ratio against the default mesh: what a coarser
-sheet would buy. Whether it keeps the premise is a separate check (tests/test_premise.py with
-PAPERWRAP_PREMISE_SHEET, docs/cell.md).
+`--cell '{"sheet": {"spacing_along_fold": 0.09}}'` (or '{"physics": {"timestep": 0.025}}')
+also times the fold and press in another cell configuration (any CellConfig fields), in the
+same run, as a ratio against the default: what a coarser sheet or a longer step would buy.
+Whether it keeps the premise is a separate check (tests/test_premise.py with
+PAPERWRAP_PREMISE_CELL, docs/cell.md).
 """
 
 from __future__ import annotations
@@ -101,14 +102,14 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--material", default="medium")
     ap.add_argument(
-        "--sheet",
+        "--cell",
         action="append",
         default=[],
         metavar="JSON",
-        help="also time this mesh (SheetConfig fields as JSON); repeatable",
+        help="also time this configuration (CellConfig fields as JSON); repeatable",
     )
     args = ap.parse_args()
-    alternatives = [json.loads(s) for s in args.sheet]
+    alternatives = [json.loads(s) for s in args.cell]
     cfg = CellConfig(material=args.material, robot={"base_position": BASE})
     robot = robot_only_speed(cfg, args.repeats)
     fold = scene_speed(cfg, "fold", args.repeats)
@@ -124,18 +125,18 @@ def main() -> None:
         "press": press,
         "goal_x_realtime": 15.0,
     }
-    meshes = []
-    for sheet in alternatives:
-        alt = CellConfig(material=args.material, robot={"base_position": BASE}, sheet=sheet)
-        row = {"sheet": sheet}
+    others = []
+    for fields in alternatives:
+        alt = CellConfig(**{"material": args.material, "robot": {"base_position": BASE}, **fields})
+        row = {"cell": fields}
         for k, base in (("fold", fold), ("press", press)):
             r = scene_speed(alt, k, args.repeats)
             row[k] = r
             row[f"{k}_x_realtime"] = r["x_realtime"]
-            row[f"{k}_over_default_mesh"] = r["x_realtime"] / base["x_realtime"]
-        meshes.append(row)
-    if meshes:
-        out["meshes"] = meshes
+            row[f"{k}_over_default"] = r["x_realtime"] / base["x_realtime"]
+        others.append(row)
+    if others:
+        out["other_cells"] = others
     print(
         f"dt {cfg.physics.timestep * 1e3:.0f} ms, {cfg.physics.substeps} substeps per policy step"
     )
@@ -146,12 +147,12 @@ def main() -> None:
             f"{r['dof']} dof, {r['mean_contacts']:.1f} contacts/step, mj_step "
             f"{r['physics_ms_per_step']:.2f} ms = {100 * r['physics_share_of_wall']:.0f} % of wall)"
         )
-    for row in meshes:
+    for row in others:
         print(
-            f"sheet {json.dumps(row['sheet'])}: "
+            f"cell {json.dumps(row['cell'])}: "
             + ", ".join(
                 f"{k} {row[k]['x_realtime']:.1f} x realtime "
-                f"({row[f'{k}_over_default_mesh']:.2f}x the default mesh), "
+                f"({row[f'{k}_over_default']:.2f}x the default), "
                 f"{row[k]['vertices']} vertices, "
                 f"{row[k]['mean_contacts']:.0f} contacts"
                 for k in ("fold", "press")

@@ -3,9 +3,10 @@
 Each test runs the real cell (the same mesh, dt and contacts the robot learns in) on a short
 scripted scene and reads the outcome off the simulated sheet.
 
-`PAPERWRAP_PREMISE_SHEET` (a JSON object of SheetConfig fields) runs the same checks on another
-mesh, e.g. '{"spacing_along_fold": 0.09}' for the speed/mesh study of docs/cell.md. Only the
-default mesh is calibrated, so the calibration checks fail on any other `spacing_fine`.
+`PAPERWRAP_PREMISE_CELL` (a JSON object of CellConfig fields) runs the same checks on another
+mesh or time step, e.g. '{"sheet": {"spacing_along_fold": 0.09}}' or '{"physics": {"timestep":
+0.025}}', for the speed study of docs/cell.md. Only the default mesh is calibrated, so the
+calibration checks fail on any other `spacing_fine`.
 """
 
 import json
@@ -14,11 +15,12 @@ import os
 
 import pytest
 
-from paperwrap.config import MATERIAL_PRESETS, CellConfig, SheetConfig
+from paperwrap.config import MATERIAL_PRESETS, CellConfig
 from paperwrap.sim import PaperCell, ScriptedParams, run_scripted
 from paperwrap.sim.calibration import _key, bend_onset_angle, load_calibration
 
-SHEET = SheetConfig(**json.loads(os.environ.get("PAPERWRAP_PREMISE_SHEET", "{}")))
+CELL = json.loads(os.environ.get("PAPERWRAP_PREMISE_CELL", "{}"))
+SHEET = CellConfig(**CELL).sheet
 
 
 def _cells(kind):
@@ -26,7 +28,7 @@ def _cells(kind):
 
     def get(material):
         if material not in cache:
-            cache[material] = PaperCell(CellConfig(material=material, sheet=SHEET), kind)
+            cache[material] = PaperCell(CellConfig(**{**CELL, "material": material}), kind)
         return cache[material]
 
     return get
