@@ -12,9 +12,11 @@ FIXED = {12: -1.0}
 SPEC = EnvSpec(phase="CT2", with_paper=False, fixed_actions=FIXED, env_overrides={"max_steps": 20})
 
 
-def _zero_mean_collector(sigma: float, period: int, seed: int = 3) -> Collector:
+def _zero_mean_collector(sigma: float, period: int, seed: int = 3, repeat: int = 1) -> Collector:
     """A collector whose policy always proposes 0: what it applies is its offset alone."""
-    c = Collector(SPEC, seed, [16, 16], 0.99, explore_sigma=sigma, explore_period=period)
+    c = Collector(
+        SPEC, seed, [16, 16], 0.99, explore_sigma=sigma, explore_period=period, action_repeat=repeat
+    )
     c.has_weights = True
     c.policy.predict = lambda obs, deterministic=False: (np.zeros(13, np.float32), None)
     return c
@@ -45,6 +47,15 @@ def test_offset_is_redrawn_every_period_steps():
     acts = c.collect(30, random=False)["act"]
     assert np.allclose(acts[:10], acts[0]) and np.allclose(acts[10:20], acts[10])
     assert not np.allclose(acts[0], acts[10])
+    c.envs.close()
+
+
+def test_with_held_decisions_the_offset_changes_at_the_first_decision_past_its_period():
+    c = _zero_mean_collector(0.3, 10, repeat=4)  # decisions at steps 0, 4, 8, 12, 16
+    acts = c.collect(20, random=False)["act"]  # one row per decision
+    assert len(acts) == 5
+    assert np.allclose(acts[:3], acts[0]) and not np.allclose(acts[3], acts[0])
+    assert np.allclose(acts[4], acts[3])
     c.envs.close()
 
 

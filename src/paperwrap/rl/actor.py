@@ -86,6 +86,7 @@ class Collector:
         self._new_offset()
 
     def _new_offset(self) -> None:
+        self._offset_step = self.ep_len
         if self.explore_sigma > 0:
             self.offset = self.rng.normal(0.0, self.explore_sigma, 13).astype(np.float32)
 
@@ -113,8 +114,10 @@ class Collector:
                 else:
                     with torch.no_grad():
                         a, _ = self.policy.predict(self.obs, deterministic=False)
+                    # Checked at each decision: with action_repeat, `period` need not be a
+                    # multiple of it.
                     period = self.explore_period
-                    if period and self.ep_len and self.ep_len % period == 0:
+                    if period and self.ep_len - self._offset_step >= period:
                         self._new_offset()
                     a = a + self.offset
                 applied = self.env.actions.apply_mask(np.clip(a, -1.0, 1.0)).astype(np.float32)
