@@ -109,8 +109,17 @@ def main() -> None:
         help="also time this configuration (CellConfig fields as JSON); repeatable",
     )
     args = ap.parse_args()
-    alternatives = [json.loads(s) for s in args.cell]
     cfg = CellConfig(material=args.material, robot={"base_position": BASE})
+    alternatives = []
+    for text in args.cell:  # checked before anything is timed
+        try:
+            fields = json.loads(text)
+            alt = CellConfig(
+                **{"material": args.material, "robot": {"base_position": BASE}, **fields}
+            )
+        except (json.JSONDecodeError, TypeError, ValueError) as exc:
+            ap.error(f"--cell {text!r}: {exc}")
+        alternatives.append((fields, alt))
     robot = robot_only_speed(cfg, args.repeats)
     fold = scene_speed(cfg, "fold", args.repeats)
     press = scene_speed(cfg, "press", args.repeats)
@@ -126,8 +135,7 @@ def main() -> None:
         "goal_x_realtime": 15.0,
     }
     others = []
-    for fields in alternatives:
-        alt = CellConfig(**{"material": args.material, "robot": {"base_position": BASE}, **fields})
+    for fields, alt in alternatives:
         row = {"cell": fields}
         for k, base in (("fold", fold), ("press", press)):
             r = scene_speed(alt, k, args.repeats)
