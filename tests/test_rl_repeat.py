@@ -8,6 +8,7 @@ from paperwrap.rl.actor import Collector
 from paperwrap.rl.config import TrainConfig
 from paperwrap.rl.envs import EnvSpec
 from paperwrap.rl.learner import Learner
+from paperwrap.rl.policy_file import LoadedPolicy
 
 GAMMA = 0.9
 # 23-step episodes: with k = 5 each ends on a 3-step decision.
@@ -76,13 +77,14 @@ def test_training_counts_env_steps_and_stores_one_transition_per_decision(tmp_pa
     assert learner.meta()["train"]["action_repeat"] == 5
 
 
-class _CountingPolicy:
-    action_repeat = 4
+class _CountingPolicy(LoadedPolicy):
+    """A policy file's behaviour with k = 4 whose actions are counted."""
 
     def __init__(self) -> None:
+        super().__init__(policy=None, meta={"train": {"action_repeat": 4}}, state={})
         self.calls = 0
 
-    def act(self, obs):
+    def act(self, obs, deterministic=True):
         self.calls += 1
         return np.zeros(13, np.float32)
 

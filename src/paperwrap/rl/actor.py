@@ -157,7 +157,7 @@ class Collector:
             "act": np.asarray(act_b, np.float32),
             "rew": np.asarray(rew_b, np.float32),
             "next_obs": np.asarray(nobs_b, np.float32),
-            "done": np.asarray(done_b, np.float32).reshape(-1),
+            "done": np.asarray(done_b, np.float32),
             "episodes": episodes,
             "priorities": None,
             "env_steps": n_steps,

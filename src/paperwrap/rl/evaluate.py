@@ -107,11 +107,9 @@ def _episode(job: tuple) -> tuple[str, float]:
     pol = _policy(actor) if isinstance(actor, str) else None
     const = None if pol else np.asarray(actor, np.float32)
     forces = []
-    repeat = pol.action_repeat if pol else 1
     t = 0
     while True:
-        if t % repeat == 0:  # a policy trained with action_repeat k decides every k steps
-            a = pol.act(obs) if pol else const
+        a = pol.act_at(t, obs) if pol else const  # held for the policy's action_repeat
         obs, _, term, trunc, info = env.step(a)
         t += 1
         forces.append(float(np.linalg.norm(info["f_idl"])))

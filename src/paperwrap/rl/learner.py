@@ -338,7 +338,7 @@ class Learner:
                 else:
                     n = min(cfg.chunk_steps, cfg.steps - self.step)
                     chunk, i = self.local.collect(n, not self._use_policy()), 0
-                n = chunk.get("env_steps", len(chunk["rew"]))
+                n = chunk["env_steps"]
                 if len(chunk["rew"]):
                     self.replay.add(
                         chunk["obs"],

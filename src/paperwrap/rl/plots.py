@@ -106,12 +106,9 @@ def force_tracking(policy, spec, out: Path, *, seed: int = 9_000_000, subtask: s
     try:
         obs, _ = env.reset(seed=seed)
         target, measured = [], []
-        repeat = getattr(policy, "action_repeat", 1)
         t = 0
         while True:
-            if t % repeat == 0:
-                a = policy.act(obs)
-            obs, _, term, trunc, info = env.step(a)
+            obs, _, term, trunc, info = env.step(policy.act_at(t, obs))
             t += 1
             target.append(info["f_idl"])
             measured.append(info["f_c"])

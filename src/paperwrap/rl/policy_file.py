@@ -7,7 +7,7 @@ and the exact command, so a reader can retrain and compare.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -37,11 +37,18 @@ class LoadedPolicy:
     policy: object
     meta: dict
     state: dict
+    _held: np.ndarray | None = field(default=None, init=False, repr=False)
 
     @property
     def action_repeat(self) -> int:
         """Env steps each action holds (TrainConfig.action_repeat; 1 for older policies)."""
         return int(self.meta.get("train", {}).get("action_repeat", 1))
+
+    def act_at(self, step: int, obs: np.ndarray) -> np.ndarray:
+        """The action for episode step ``step``: a new one every ``action_repeat`` steps."""
+        if step % self.action_repeat == 0 or self._held is None:
+            self._held = self.act(obs)
+        return self._held
 
     def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
         with torch.no_grad():
