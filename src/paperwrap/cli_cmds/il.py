@@ -20,14 +20,22 @@ def train(
     steps_phase: int = typer.Option(8000, min=1),
     steps_skill: int = typer.Option(20000, min=1),
     phase_loss: str = typer.Option("ce", help="ce (default) or mse (the seed's)"),
+    skill_members: str = typer.Option(
+        "FT=1,CT1=1,CT2=4", help="skill nets per phase, averaged (PHASE=N,...)"
+    ),
     json_out: bool = typer.Option(False, "--json", help="print one JSON object as the last line"),
 ) -> None:
-    """Relabel the demos and train the phase net and the three skill nets."""
+    """Relabel the demos and train the phase net and each phase's skill nets."""
     from paperwrap.config.env import EnvConfig
     from paperwrap.demos import DatasetError, load_dataset
     from paperwrap.il.train import TrainConfig
     from paperwrap.il.train import train as run
 
+    try:
+        members = _parse_members(skill_members)
+    except ValueError as exc:
+        typer.echo(f"error: --skill-members: {exc}", err=True)
+        raise typer.Exit(2) from None
     try:
         demos = load_dataset(data)
     except DatasetError as exc:
@@ -39,12 +47,28 @@ def train(
         steps_phase=steps_phase,
         steps_skill=steps_skill,
         phase_loss=phase_loss,
+        skill_members=members,
         extra={"data": str(data)},
     )
-    _, summary = run(demos, cfg, out)
+    try:
+        _, summary = run(demos, cfg, out)
+    except ValueError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
     typer.echo(f"model in {out / 'model'}; TensorBoard: tensorboard --logdir {out / 'tb'}")
     if json_out:
         print(json.dumps(summary))
+
+
+def _parse_members(text: str) -> dict[str, int]:
+    """'FT=1,CT2=4' → {"FT": 1, "CT2": 4}; phases left out get one net (checked in training)."""
+    out: dict[str, int] = {}
+    for item in filter(None, (x.strip() for x in text.split(","))):
+        phase, sep, n = item.partition("=")
+        if not sep or not n.strip().isdigit():
+            raise ValueError(f"expected PHASE=N items such as CT2=4, got {item!r}")
+        out[phase.strip()] = int(n)
+    return out
 
 
 @app.command("eval")

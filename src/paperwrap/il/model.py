@@ -1,9 +1,10 @@
-"""The trained IL model: the phase net and one skill net per phase, saved as safetensors + JSON.
+"""The trained IL model: the phase net and one skill ensemble per phase, safetensors + JSON.
 
 A model folder holds ``phase.safetensors``, ``skill_FT.safetensors``, ``skill_CT1.safetensors``,
-``skill_CT2.safetensors`` and ``model.json`` (the resolved training config, n_IL, the mean
-demonstrated via-point step per phase and the losses). The committed one is
-``paperwrap/data/il/``.
+``skill_CT2.safetensors`` (each phase's first skill net), ``skill_<phase>_m<k>.safetensors`` for
+the further members of a phase with ``skill_members`` > 1, and ``model.json`` (the resolved
+training config, n_IL, the members per phase, the mean demonstrated via-point step per phase
+and the losses). The committed one is ``paperwrap/data/il/``.
 """
 
 from __future__ import annotations
@@ -18,12 +19,17 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from paperwrap.demos.dataset import PHASES
-from paperwrap.il.nets import PhaseNet, SkillNet
+from paperwrap.il.nets import PhaseNet, SkillEnsemble, SkillNet
 from paperwrap.il.relabel import direction_label
 
-__all__ = ["DEFAULT_MODEL_DIR", "ILModel", "ModelError"]
+__all__ = ["DEFAULT_MODEL_DIR", "ILModel", "ModelError", "skill_file"]
 
 DEFAULT_MODEL_DIR = Path(__file__).resolve().parents[1] / "data" / "il"
+
+
+def skill_file(phase: str, member: int) -> str:
+    """File name of a phase's skill net ``member`` (0: the name a single net always had)."""
+    return f"skill_{phase}.safetensors" if member == 0 else f"skill_{phase}_m{member}.safetensors"
 
 
 class ModelError(FileNotFoundError):
@@ -33,7 +39,7 @@ class ModelError(FileNotFoundError):
 @dataclass
 class ILModel:
     phase_net: PhaseNet
-    skills: dict[str, SkillNet]
+    skills: dict[str, SkillEnsemble]
     meta: dict
 
     @property
@@ -44,15 +50,34 @@ class ILModel:
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         save_file(self.phase_net.state_dict(), folder / "phase.safetensors")
-        for ph, net in self.skills.items():
-            save_file(net.state_dict(), folder / f"skill_{ph}.safetensors")
-        (folder / "model.json").write_text(json.dumps(self.meta, indent=2))
+        for ph, ensemble in self.skills.items():
+            for k, net in enumerate(ensemble.members):
+                save_file(net.state_dict(), folder / skill_file(ph, k))
+        members = {ph: len(e.members) for ph, e in self.skills.items()}
+        meta = {k: v for k, v in self.meta.items() if k != "weights_sha256"}
+        (folder / "model.json").write_text(json.dumps({**meta, "skill_members": members}, indent=2))
         return folder
 
     @staticmethod
     def load(folder: str | Path | None = None) -> ILModel:
         folder = Path(folder) if folder is not None else DEFAULT_MODEL_DIR
-        files = ["model.json", "phase.safetensors", *(f"skill_{p}.safetensors" for p in PHASES)]
+        if not (folder / "model.json").exists():
+            raise ModelError(
+                f"IL model folder {folder} lacks model.json: train one with "
+                "`paperwrap il train --data FILE --out DIR` and pass DIR (the committed model "
+                "is paperwrap/data/il)"
+            )
+        meta = json.loads((folder / "model.json").read_text())
+        # A model saved before ensembles has one net per phase.
+        members = {p: meta.get("skill_members", {}).get(p, 1) for p in PHASES}
+        bad = {p: n for p, n in members.items() if not (isinstance(n, int) and n >= 1)}
+        if bad:
+            raise ModelError(
+                f"{folder / 'model.json'}: skill_members must be whole numbers ≥ 1 per phase, "
+                f"got {bad}; retrain with `paperwrap il train`"
+            )
+        skill_files = [skill_file(p, k) for p in PHASES for k in range(members[p])]
+        files = ["model.json", "phase.safetensors", *skill_files]
         missing = [f for f in files if not (folder / f).exists()]
         if missing:
             raise ModelError(
@@ -60,7 +85,6 @@ class ILModel:
                 "`paperwrap il train --data FILE --out DIR` and pass DIR (the committed model "
                 "is paperwrap/data/il)"
             )
-        meta = json.loads((folder / "model.json").read_text())
         # What a policy trained on these nets records (rl/hashing.py): the files' bytes.
         digest = hashlib.sha256()
         for f in files:
@@ -70,9 +94,12 @@ class ILModel:
         phase.load_state_dict(load_file(folder / "phase.safetensors"))
         skills = {}
         for p in PHASES:
-            net = SkillNet()
-            net.load_state_dict(load_file(folder / f"skill_{p}.safetensors"))
-            skills[p] = net.eval()
+            nets = []
+            for k in range(members[p]):
+                net = SkillNet()
+                net.load_state_dict(load_file(folder / skill_file(p, k)))
+                nets.append(net)
+            skills[p] = SkillEnsemble(nets).eval()
         return ILModel(phase.eval(), skills, meta)
 
     # ---------------------------------------------------------------- inference (numpy)

@@ -18,7 +18,7 @@ from torch import nn
 
 from paperwrap.demos.dataset import PHASES, Demo
 from paperwrap.il.model import ILModel
-from paperwrap.il.nets import PhaseNet, SkillNet
+from paperwrap.il.nets import PhaseNet, SkillEnsemble, SkillNet
 from paperwrap.il.relabel import Relabeled, relabel
 
 __all__ = ["TrainConfig", "phase_loss", "skill_loss", "train"]
@@ -46,6 +46,13 @@ class TrainConfig:
     # 0.3 mm tremor; on boxes held out of training it lowered the CT2 via error (1.41 → 1.35
     # mm), 2 mm raised it (1.49).
     pose_noise_m: float = 0.001
+    # Skill nets per phase, each of the seed's shape, trained from its own seed on the same
+    # samples; the phase's via-point is their mean (paperwrap.il.nets.SkillEnsemble). CT2 has
+    # four: its slide is short and straight, so the straight-line guess is already close, and
+    # one net's variance is a large part of what is left. On boxes held out of training four
+    # CT2 nets score 0.477–0.480 of the straight line each and 0.456 together (docs/il.md).
+    # FT and CT1 meet their goals with one net.
+    skill_members: dict = field(default_factory=lambda: {"FT": 1, "CT1": 1, "CT2": 4})
     checkpoint_every: int = 1000
     log_every: int = 50
     extra: dict = field(default_factory=dict)
@@ -76,6 +83,22 @@ def _shifted(p_c: torch.Tensor, std: float, g: torch.Generator) -> torch.Tensor:
     return torch.cat([p_c[:, :3] + noise, p_c[:, 3:]], dim=-1)
 
 
+def _members(skill_members: dict) -> dict[str, int]:
+    """``skill_members`` checked: one whole number ≥ 1 for each phase, no other keys."""
+    unknown = sorted(set(skill_members) - set(PHASES))
+    if unknown:
+        raise ValueError(
+            f"skill_members has unknown phase(s) {unknown}; the phases are {list(PHASES)}"
+        )
+    out = {}
+    for ph in PHASES:
+        n = skill_members.get(ph, 1)
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"skill_members[{ph!r}] must be a whole number ≥ 1, got {n!r}")
+        out[ph] = n
+    return out
+
+
 def _tensors(data: Relabeled) -> dict[str, torch.Tensor]:
     return {
         k: torch.as_tensor(getattr(data, k), dtype=torch.float32)
@@ -94,6 +117,7 @@ def train(
         raise ValueError(
             f"pose_noise_m must be ≥ 0 m (0 turns the noise off), got {cfg.pose_noise_m}"
         )
+    members = _members(cfg.skill_members)
     run_dir = Path(run_dir)
     (run_dir / "ckpt").mkdir(parents=True, exist_ok=True)
     (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
@@ -156,33 +180,47 @@ def train(
         "train_accuracy": acc,
     }
     skills, mean_step = {}, {}
+    # Every phase's first net is made before any further member, in phase order: it gets the
+    # init a one-net training gives it, and keeps its name (so its batch seed). Adding members
+    # to one phase then changes no other net.
+    first = {ph: SkillNet() for ph in PHASES}
     for k, ph in enumerate(PHASES):
         sub = data.select(data.phase == k)
         t = _tensors(sub)
-        net = SkillNet()
-        losses = fit(
-            f"skill_{ph}",
-            net,
-            t,
-            cfg.steps_skill,
-            lambda net, b, g: skill_loss(
-                net(_shifted(b["p_c"], cfg.pose_noise_m, g), b["p_g"], b["l_d"]),
-                b["p_v"],
-                cfg.rot_weight,
-            ),
-        )
-        skills[ph] = net.eval()
+        nets, member_losses = [], []
+        for m in range(members[ph]):
+            net = first[ph] if m == 0 else SkillNet()
+            name = f"skill_{ph}" if m == 0 else f"skill_{ph}_m{m}"
+            losses = fit(
+                name,
+                net,
+                t,
+                cfg.steps_skill,
+                lambda net, b, g: skill_loss(
+                    net(_shifted(b["p_c"], cfg.pose_noise_m, g), b["p_g"], b["l_d"]),
+                    b["p_v"],
+                    cfg.rot_weight,
+                ),
+            )
+            nets.append(net)
+            member_losses.append(losses)
+        skills[ph] = SkillEnsemble(nets).eval()
         mean_step[ph] = float(np.linalg.norm(sub.p_v[:, :3] - sub.p_c[:, :3], axis=1).mean())
         summary[f"skill_{ph}"] = {
-            "loss_first": losses[0],
-            "loss_last": float(np.mean(losses[-50:])),
+            "loss_first": member_losses[0][0],
+            "loss_last": float(np.mean(member_losses[0][-50:])),
             "samples": len(sub),
         }
+        if members[ph] > 1:
+            summary[f"skill_{ph}"]["members_loss_last"] = [
+                float(np.mean(x[-50:])) for x in member_losses
+            ]
     writer.close()
     summary["seconds"] = time.time() - t0
     meta = {
         "n_il": cfg.n_il,
         "phases": list(PHASES),
+        "skill_members": members,
         "mean_step_m": mean_step,
         "train_config": asdict(cfg),
         "summary": summary,
