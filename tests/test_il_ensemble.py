@@ -132,3 +132,28 @@ def test_member_option_parsing():
     for bad in ("CT2", "CT2=x", "CT2=-1"):
         with pytest.raises(ValueError, match="PHASE=N"):
             _parse_members(bad)
+
+
+def test_committed_model_has_the_default_members():
+    model = ILModel.load()
+    want = TrainConfig().skill_members
+    assert {ph: len(e.members) for ph, e in model.skills.items()} == want
+
+
+@pytest.mark.parametrize("members", [[2], {"CT2": True}, {"CT2": "4"}])
+def test_model_json_with_bad_members_is_refused(tmp_path, members):
+    folder = tmp_path / "m"
+    train(
+        _demos(),
+        TrainConfig(steps_phase=1, steps_skill=1, samples_per_demo=8),
+        tmp_path,
+        progress=False,
+    )
+    meta = json.loads((tmp_path / "model" / "model.json").read_text())
+    (tmp_path / "model").rename(folder)
+    (folder / "model.json").write_text(json.dumps({**meta, "skill_members": members}))
+    with pytest.raises(ModelError, match="skill_members"):
+        ILModel.load(folder)
+    (folder / "model.json").write_text("{not json")
+    with pytest.raises(ModelError, match="not valid JSON"):
+        ILModel.load(folder)

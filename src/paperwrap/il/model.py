@@ -67,10 +67,23 @@ class ILModel:
                 "`paperwrap il train --data FILE --out DIR` and pass DIR (the committed model "
                 "is paperwrap/data/il)"
             )
-        meta = json.loads((folder / "model.json").read_text())
+        try:
+            meta = json.loads((folder / "model.json").read_text())
+        except json.JSONDecodeError as exc:
+            raise ModelError(
+                f"{folder / 'model.json'} is not valid JSON ({exc}); retrain with "
+                "`paperwrap il train`"
+            ) from None
         # A model saved before ensembles has one net per phase.
-        members = {p: meta.get("skill_members", {}).get(p, 1) for p in PHASES}
-        bad = {p: n for p, n in members.items() if not (isinstance(n, int) and n >= 1)}
+        counts = meta.get("skill_members", {})
+        if not isinstance(counts, dict):
+            counts = {p: counts for p in PHASES}  # reported as bad below
+        members = {p: counts.get(p, 1) for p in PHASES}
+        bad = {
+            p: n
+            for p, n in members.items()
+            if isinstance(n, bool) or not isinstance(n, int) or n < 1
+        }
         if bad:
             raise ModelError(
                 f"{folder / 'model.json'}: skill_members must be whole numbers ≥ 1 per phase, "
