@@ -1,10 +1,12 @@
 """Skill ensembles: several skill nets of the seed's shape per phase, their via-points averaged."""
 
 import json
+from pathlib import Path
 
 import pytest
 import torch
 
+import paperwrap
 from paperwrap.cli_cmds.il import _parse_members
 from paperwrap.il import ILModel
 from paperwrap.il.model import ModelError, skill_file
@@ -118,6 +120,7 @@ def test_training_saves_and_reloads_every_member(tmp_path):
         ({"CT2": 0}, "≥ 1"),
         ({"CT2": 2.0}, "whole"),
         ({"CT2": True}, "whole"),
+        ([4], "map phases"),
     ],
 )
 def test_bad_member_counts_are_refused(tmp_path, members, match):
@@ -157,3 +160,17 @@ def test_model_json_with_bad_members_is_refused(tmp_path, members):
     (folder / "model.json").write_text("{not json")
     with pytest.raises(ModelError, match="not valid JSON"):
         ILModel.load(folder)
+
+
+def test_cli_refuses_bad_member_counts(tmp_path):
+    from typer.testing import CliRunner
+
+    from paperwrap.cli import app
+
+    shipped = Path(paperwrap.__file__).parent / "data" / "demos" / "synth_small.h5"
+    for bad, match in (("CT2", "PHASE=N"), ("CT9=2", "unknown phase")):
+        args = ["il", "train", "--data", str(shipped), "--out", str(tmp_path / "r")]
+        result = CliRunner().invoke(app, [*args, "--skill-members", bad])
+        assert result.exit_code == 2, result.output
+        assert match in result.output
+        assert not (tmp_path / "r" / "model").exists()

@@ -20,8 +20,8 @@ def train(
     steps_phase: int = typer.Option(8000, min=1),
     steps_skill: int = typer.Option(20000, min=1),
     phase_loss: str = typer.Option("ce", help="ce (default) or mse (the seed's)"),
-    skill_members: str = typer.Option(
-        "FT=1,CT1=1,CT2=4", help="skill nets per phase, averaged (PHASE=N,...)"
+    skill_members: str | None = typer.Option(
+        None, help="skill nets per phase, averaged (PHASE=N,...; default FT=1,CT1=1,CT2=4)"
     ),
     json_out: bool = typer.Option(False, "--json", help="print one JSON object as the last line"),
 ) -> None:
@@ -32,7 +32,9 @@ def train(
     from paperwrap.il.train import train as run
 
     try:
-        members = _parse_members(skill_members)
+        members = (
+            TrainConfig().skill_members if skill_members is None else _parse_members(skill_members)
+        )
     except ValueError as exc:
         typer.echo(f"error: --skill-members: {exc}", err=True)
         raise typer.Exit(2) from None

@@ -85,6 +85,10 @@ def _shifted(p_c: torch.Tensor, std: float, g: torch.Generator) -> torch.Tensor:
 
 def _members(skill_members: dict) -> dict[str, int]:
     """``skill_members`` checked: one whole number ≥ 1 for each phase, no other keys."""
+    if not isinstance(skill_members, dict):
+        raise ValueError(
+            f"skill_members must map phases to counts, e.g. {{'CT2': 4}}; got {skill_members!r}"
+        )
     unknown = sorted(set(skill_members) - set(PHASES))
     if unknown:
         raise ValueError(
