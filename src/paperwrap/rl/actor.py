@@ -46,6 +46,7 @@ class Collector:
         explore_sigma: float = 0.0,
         explore_period: int = 0,
         action_repeat: int = 1,
+        n_step: int = 1,
     ) -> None:
         torch.set_num_threads(1)  # one core per actor: the learner and the other actors keep theirs
         self.seed = seed
@@ -57,8 +58,12 @@ class Collector:
         # then bootstraps with gamma ** action_repeat.
         self.repeat = int(action_repeat)
         self.gamma = gamma
-        self.decision_gamma = gamma**self.repeat
+        # rl.config.TrainConfig.n_step: a transition spans n decisions (Ape-X's n-step return);
+        # the critic bootstraps with gamma ** (action_repeat * n_step).
+        self.n_step = int(n_step)
+        self.decision_gamma = gamma ** (self.repeat * self.n_step)
         self._held: dict | None = None  # the decision being held: its obs, action, reward so far
+        self._windows: list[dict] = []  # n-step windows still open: obs, action, return so far
         self.ent_coef = 0.0
         self.has_weights = False
         self.rng = np.random.default_rng(seed)
@@ -104,6 +109,9 @@ class Collector:
 
         With ``action_repeat`` k > 1 a transition spans k env steps (fewer at an episode's
         end); a decision still being held when the chunk ends goes out with the next chunk.
+        With ``n_step`` n > 1 it spans n decisions and carries their discounted rewards. At a
+        termination the open windows go out as terminal; at a truncation the windows shorter
+        than n are dropped, since bootstrapping them with gamma ** n would be wrong.
         """
         obs_b, act_b, rew_b, nobs_b, done_b, episodes = [], [], [], [], [], []
         for _ in range(n_steps):
@@ -135,11 +143,7 @@ class Collector:
             self.ep_force.append(float(np.linalg.norm(info["f_idl"])))
             self.obs = nobs
             if held["n"] == self.repeat or term or trunc:
-                obs_b.append(held["obs"])
-                act_b.append(held["act"])
-                rew_b.append(held["rew"])
-                nobs_b.append(nobs)
-                done_b.append(float(term))  # a truncation is not terminal: bootstrap through it
+                self._close_decision(held, nobs, term, trunc, (obs_b, act_b, rew_b, nobs_b, done_b))
                 self._held = None
             if term or trunc:
                 episodes.append(
@@ -180,6 +184,22 @@ class Collector:
             ).numpy()
         self.timing["priorities"] = self.timing.get("priorities", 0.0) + time.perf_counter() - t2
         return out
+
+    def _close_decision(self, held: dict, nobs, term: bool, trunc: bool, out: tuple) -> None:
+        """Add a closed decision to the open n-step windows; send out those that are done."""
+        self._windows.append({"obs": held["obs"], "act": held["act"], "rew": 0.0, "disc": 1.0})
+        for w in self._windows:
+            w["rew"] += w["disc"] * held["rew"]
+            w["disc"] *= self.gamma ** held["n"]  # a decision spans held["n"] env steps
+            w["n"] = w.get("n", 0) + 1
+        keep = []
+        for w in self._windows:
+            if w["n"] == self.n_step or term:
+                for buf, v in zip(out, (w["obs"], w["act"], w["rew"], nobs, float(term))):
+                    buf.append(v)  # a truncation is not terminal: bootstrap through it
+            elif not trunc:
+                keep.append(w)
+        self._windows = keep
 
     def collect_for(self, seconds: float, chunk: int = 50) -> dict:
         """Collect chunks for `seconds` (the benchmark): steps, elapsed, where the time went."""

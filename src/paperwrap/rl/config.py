@@ -141,6 +141,10 @@ class TrainConfig(_Strict):
     # a held decision carries k steps' worth of it. One transition per decision, discounted
     # by sac.gamma ** action_repeat; evaluation holds the policy's actions the same way.
     action_repeat: int = Field(default=1, ge=1, le=50)
+    # Decisions one stored transition spans (Ape-X's n-step return, Horgan et al. 2018; 1: the
+    # seed's one-step target). The target sums n discounted rewards of the behaviour policy and
+    # bootstraps with gamma ** (action_repeat * n_step); a window cut by a truncation is dropped.
+    n_step: int = Field(default=1, ge=1, le=50)
     weight_refresh_steps: int = Field(default=200, ge=1)  # learner steps between policy pushes
     checkpoint_every: int = Field(default=5_000, ge=1)
     init_from: str | None = None  # policy or checkpoint of the previous stage

@@ -122,7 +122,8 @@ class Learner:
             learning_rate=s.learning_rate,
             buffer_size=1,  # SB3's own buffer is replaced by the PrioritizedReplay
             batch_size=s.batch_size,
-            gamma=s.gamma**self.cfg.action_repeat,  # one transition spans action_repeat steps
+            # One transition spans action_repeat * n_step env steps.
+            gamma=s.gamma ** (self.cfg.action_repeat * self.cfg.n_step),
             tau=s.tau,
             ent_coef=s.ent_coef,
             policy_kwargs={"net_arch": list(s.net_arch)},
@@ -269,7 +270,14 @@ class Learner:
 
     def _collector_args(self) -> tuple:
         c = self.cfg
-        return c.sac.net_arch, c.sac.gamma, c.explore.sigma, c.explore.period, c.action_repeat
+        return (
+            c.sac.net_arch,
+            c.sac.gamma,
+            c.explore.sigma,
+            c.explore.period,
+            c.action_repeat,
+            c.n_step,
+        )
 
     def actor_pid(self, i: int) -> int:
         import ray
