@@ -187,15 +187,19 @@ class Collector:
 
     def _close_decision(self, held: dict, nobs, term: bool, trunc: bool, out: tuple) -> None:
         """Add a closed decision to the open n-step windows; send out those that are done."""
-        self._windows.append({"obs": held["obs"], "act": held["act"], "rew": 0.0, "disc": 1.0})
+        self._windows.append(
+            {"obs": held["obs"], "act": held["act"], "rew": 0.0, "disc": 1.0, "n": 0}
+        )
         for w in self._windows:
             w["rew"] += w["disc"] * held["rew"]
             w["disc"] *= self.gamma ** held["n"]  # a decision spans held["n"] env steps
-            w["n"] = w.get("n", 0) + 1
+            w["n"] += 1
         keep = []
         for w in self._windows:
             if w["n"] == self.n_step or term:
-                for buf, v in zip(out, (w["obs"], w["act"], w["rew"], nobs, float(term))):
+                for buf, v in zip(
+                    out, (w["obs"], w["act"], w["rew"], nobs, float(term)), strict=True
+                ):
                     buf.append(v)  # a truncation is not terminal: bootstrap through it
             elif not trunc:
                 keep.append(w)
