@@ -97,6 +97,13 @@ class SACConfig(_Strict):
     prior_weight: float = Field(default=0.0, ge=0)
     # If set, the weight goes linearly from prior_weight to this over the run (None: constant).
     prior_weight_final: float | None = Field(default=None, ge=0)
+    # CAPS (Mysore et al. 2021): actor-loss penalties on the change of the deterministic action
+    # from s to the next state (temporal) and to s plus N(0, smooth_sigma²) (spatial), relative
+    # to the batch's mean |Q|; 0 turns each off. The seed's gains change every step; nothing
+    # else stops SAC's saturated means from jumping between the ends of their range.
+    smooth_temporal: float = Field(default=0.0, ge=0)
+    smooth_spatial: float = Field(default=0.0, ge=0)
+    smooth_sigma: float = Field(default=0.05, gt=0)
 
 
 class PERConfig(_Strict):

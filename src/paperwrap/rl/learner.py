@@ -159,6 +159,8 @@ class Learner:
             if self.cfg.init_from:
                 self._warm_start(Path(self.cfg.init_from))
         self.model.fixed_dims = dict(self.spec.fixed_actions)
+        self.model.smooth_weights = (self.cfg.sac.smooth_temporal, self.cfg.sac.smooth_spatial)
+        self.model.smooth_sigma = self.cfg.sac.smooth_sigma
         if self.cfg.init_from and self.cfg.sac.prior_weight > 0:
             # Rebuilt from the same file on --resume: the prior never changes during a run.
             self.model.prior_actor = self._prior_actor(Path(self.cfg.init_from))

@@ -18,7 +18,14 @@ from stable_baselines3.common.utils import polyak_update
 
 from paperwrap.rl.per import PERSamples, PrioritizedReplay
 
-__all__ = ["PERSAC", "pin_fixed_dims", "prior_penalty", "sample_actions", "td_errors"]
+__all__ = [
+    "PERSAC",
+    "pin_fixed_dims",
+    "prior_penalty",
+    "sample_actions",
+    "smoothness_penalty",
+    "td_errors",
+]
 
 
 def sample_actions(actor, obs: th.Tensor, fixed: dict[int, float]) -> tuple[th.Tensor, th.Tensor]:
@@ -81,6 +88,35 @@ def prior_penalty(actor, prior, obs: th.Tensor, fixed: dict[int, float]) -> th.T
     return diff[:, free].sum(dim=1).mean()
 
 
+def smoothness_penalty(
+    actor,
+    obs: th.Tensor,
+    next_obs: th.Tensor,
+    dones: th.Tensor,
+    fixed: dict[int, float],
+    sigma: float,
+) -> tuple[th.Tensor, th.Tensor]:
+    """CAPS's temporal and spatial smoothness terms (Mysore et al. 2021), free dims.
+
+    Temporal: squared distance of the deterministic actions at s and at the stored next state
+    (non-terminal transitions only). Spatial: the same at s and at s + N(0, sigma²). Both in the
+    squashed action space, summed over the dims the policy sets and averaged over the batch.
+    A policy whose gains jump between the ends of their range from one step to the next pays
+    for every jump.
+    """
+    free = [k for k in range(actor.action_dist.action_dim) if k not in {int(i) for i in fixed}]
+
+    def act(o: th.Tensor) -> th.Tensor:
+        mean, _, _ = actor.get_action_dist_params(o)
+        return th.tanh(mean)[:, free]
+
+    a = act(obs)
+    live = (1.0 - dones.reshape(-1)).clamp(min=0.0)
+    temporal = (((a - act(next_obs)) ** 2).sum(dim=1) * live).sum() / live.sum().clamp(min=1.0)
+    spatial = ((a - act(obs + sigma * th.randn_like(obs))) ** 2).sum(dim=1).mean()
+    return temporal, spatial
+
+
 def td_errors(
     policy, ent_coef: float, gamma: float, batch: PERSamples, fixed: dict[int, float] | None = None
 ) -> th.Tensor:
@@ -104,6 +140,10 @@ class PERSAC(SAC):
     # its weight is relative to the batch's mean |Q|, as TD3+BC scales its BC term.
     prior_actor = None
     prior_weight: float = 0.0
+    # CAPS smoothness weights (temporal, spatial) and the spatial term's observation noise;
+    # like the prior's weight, relative to the batch's mean |Q|.
+    smooth_weights: tuple[float, float] = (0.0, 0.0)
+    smooth_sigma: float = 0.05
     last_weights_mean: float = 1.0  # what the last batch's weights were (logged; tests read it)
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
@@ -120,6 +160,7 @@ class PERSAC(SAC):
 
         ent_coef_losses, ent_coefs, actor_losses, critic_losses, td_means = [], [], [], [], []
         prior_pens: list[float] = []
+        smooth_t: list[float] = []
         for gradient_step in range(gradient_steps):
             batch = self.replay_buffer.sample(batch_size, beta=self.per_beta)
             w = batch.weights
@@ -182,6 +223,20 @@ class PERSAC(SAC):
                         self.prior_weight * min_q_pi.abs().mean().detach() * pen
                     )
                     prior_pens.append(pen.item())
+                lam_t, lam_s = self.smooth_weights
+                if lam_t > 0 or lam_s > 0:
+                    l_t, l_s = smoothness_penalty(
+                        self.actor,
+                        batch.observations,
+                        batch.next_observations,
+                        batch.dones,
+                        self.fixed_dims,
+                        self.smooth_sigma,
+                    )
+                    actor_loss = actor_loss + min_q_pi.abs().mean().detach() * (
+                        lam_t * l_t + lam_s * l_s
+                    )
+                    smooth_t.append(l_t.item())
                 actor_losses.append(actor_loss.item())
                 self.actor.optimizer.zero_grad()
                 actor_loss.backward()
@@ -202,6 +257,8 @@ class PERSAC(SAC):
             if prior_pens:
                 self.logger.record("train/prior_penalty", float(np.mean(prior_pens)))
                 self.logger.record("train/prior_weight", self.prior_weight)
+            if smooth_t:
+                self.logger.record("train/smooth_temporal", float(np.mean(smooth_t)))
             if ent_coef_losses:
                 self.logger.record("train/ent_coef_loss", float(np.mean(ent_coef_losses)))
 
