@@ -83,3 +83,12 @@ def test_the_learner_sets_the_weights_from_config_and_bad_values_are_refused(tmp
         SACConfig(smooth_temporal=-1.0)
     with pytest.raises(ValueError, match="smooth_sigma"):
         SACConfig(smooth_sigma=0.0)
+
+
+def test_presets_carry_the_phase_smoothing_in_every_stage():
+    from paperwrap.rl.config import STAGE_SMOOTHING, preset
+
+    assert STAGE_SMOOTHING["FT"][0] > 0 and STAGE_SMOOTHING["FT"][1] > 0
+    for phase in ("FT", "CT1", "CT2"):
+        for cfg in (preset(phase, 1), preset(phase, 2), preset(phase, 3, "thin")):
+            assert (cfg.sac.smooth_temporal, cfg.sac.smooth_spatial) == STAGE_SMOOTHING[phase]

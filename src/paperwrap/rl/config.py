@@ -21,6 +21,7 @@ __all__ = [
     "STAGE2_CRITIC_WARMUP",
     "STAGE2_PRIOR_WEIGHT",
     "STAGE_PRIOR_WEIGHT",
+    "STAGE_SMOOTHING",
     "STAGE_STEPS",
     "ExplorationConfig",
     "PERConfig",
@@ -60,6 +61,19 @@ STAGE2_PRIOR_WEIGHT: dict[str, tuple[float, float | None]] = {
     "FT": (0.3, None),
     "CT1": (0.0, None),
     "CT2": (0.3, 0.0),
+}
+
+# CAPS smoothness weights (SACConfig.smooth_temporal, smooth_spatial) per phase, every stage.
+# FT's are the first values tried, set from the loss scale before any run: a jump of the six
+# gains across their range costs a few percent of the batch's mean |Q|. Measured on the
+# validation seeds (40 runs, medium paper, the stage-1 force constants): FT stage 1 without them
+# moved its gains by 0.81 per step on average, and all 11 of its tears came in the first 30
+# steps; with them, 0.04 per step and 39 of 40 successes (docs/rl.md). CT1 and CT2 are not
+# retrained with them yet (0: off).
+STAGE_SMOOTHING: dict[str, tuple[float, float]] = {
+    "FT": (0.02, 0.02),
+    "CT1": (0.0, 0.0),
+    "CT2": (0.0, 0.0),
 }
 
 # Stage 1 learns only the position gains; the force part of the action is held at these
@@ -200,6 +214,8 @@ def preset(phase: str, stage: int, paper: str | None = None) -> TrainConfig:
         critic_warmup_steps=STAGE2_CRITIC_WARMUP if stage == 2 else 0,
         prior_weight=w0,
         prior_weight_final=w1,
+        smooth_temporal=STAGE_SMOOTHING[phase][0],
+        smooth_spatial=STAGE_SMOOTHING[phase][1],
     )
     return TrainConfig(
         phase=phase, stage=stage, paper=paper, steps=STAGE_STEPS[stage][phase], sac=sac
