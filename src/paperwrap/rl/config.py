@@ -68,8 +68,9 @@ STAGE2_PRIOR_WEIGHT: dict[str, tuple[float, float | None]] = {
 # gains across their range costs a few percent of the batch's mean |Q|. Measured on the
 # validation seeds (40 runs, medium paper, the stage-1 force constants): FT stage 1 without them
 # moved its gains by 0.81 per step on average, and all 11 of its tears came in the first 30
-# steps; with them, 0.04 per step and 39 of 40 successes (docs/rl.md). CT1 and CT2 are not
-# retrained with them yet (0: off).
+# steps; with them, 0.04 per step and 39 of 40 successes (docs/rl.md). Off for CT1: its CAPS
+# stage 1 was smooth (0.13 per step against 0.47) and tore as often (16 of 40 against 14), so
+# its early tears have another cause. CT2 is untried.
 STAGE_SMOOTHING: dict[str, tuple[float, float]] = {
     "FT": (0.02, 0.02),
     "CT1": (0.0, 0.0),
