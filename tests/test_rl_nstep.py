@@ -3,25 +3,11 @@
 import numpy as np
 import pytest
 
-from paperwrap.rl.actor import Collector
 from paperwrap.rl.config import TrainConfig
-from paperwrap.rl.envs import EnvSpec
 from paperwrap.rl.learner import Learner
+from tests.test_rl_repeat import GAMMA, _constant_collector
 
-GAMMA = 0.9
-# 23-step episodes that end by truncation (the step limit)
-SPEC = EnvSpec(
-    phase="CT2", with_paper=False, fixed_actions={12: -1.0}, env_overrides={"max_steps": 23}
-)
-
-
-def _constant_collector(repeat: int = 1, n_step: int = 1) -> Collector:
-    """A collector whose policy always proposes the same action: runs repeat exactly."""
-    c = Collector(SPEC, 5, [16, 16], GAMMA, action_repeat=repeat, n_step=n_step)
-    c.has_weights = True
-    const = np.full(13, 0.2, np.float32)
-    c.policy.predict = lambda obs, deterministic=False: (const.copy(), None)
-    return c
+# _constant_collector's episodes last 23 steps and end by truncation (the step limit).
 
 
 def test_an_n_step_transition_carries_n_discounted_rewards():

@@ -17,9 +17,9 @@ SPEC = EnvSpec(
 )
 
 
-def _constant_collector(repeat: int) -> Collector:
+def _constant_collector(repeat: int = 1, n_step: int = 1) -> Collector:
     """A collector whose policy always proposes the same action: runs repeat exactly."""
-    c = Collector(SPEC, 5, [16, 16], GAMMA, action_repeat=repeat)
+    c = Collector(SPEC, 5, [16, 16], GAMMA, action_repeat=repeat, n_step=n_step)
     c.has_weights = True
     const = np.full(13, 0.2, np.float32)
     c.policy.predict = lambda obs, deterministic=False: (const.copy(), None)
