@@ -1,3 +1,5 @@
+import math
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -453,19 +455,25 @@ def test_press_touch_down_stops_in_free_air_below_the_face():
         env.close()
 
 
-def test_vertical_press_held_end_slides_along_the_face_only():
+@pytest.mark.parametrize("yaw_deg", [-0.5, 0.5])
+def test_vertical_press_held_end_slides_along_the_face_only(yaw_deg):
     """CT1-5's held end is the sheet beyond the patch: it follows the sheet away from the edge
-    (so pressing the bulge flat does not buckle it) and stays put across that direction."""
-    from paperwrap.sim.builder import _hold_rail_axis
+    (so pressing the bulge flat does not buckle it) and stays put across that direction, also
+    on a box yawed off the world axes (a bare world-axis rail jammed at −0.3° and wrinkled)."""
+    from paperwrap.sim.builder import _hold_rail
     from paperwrap.sim.scene import press_frame
 
-    env = PaperWrapEnv(subtask="CT1-5", config={"max_steps": 60})
+    env = PaperWrapEnv(
+        subtask="CT1-5",
+        cell={"box": {"yaw": math.radians(yaw_deg)}},
+        config={"max_steps": 60, "randomization": {"box_yaw": 0.0}},
+    )
     try:
         env.reset(seed=4)
         cell = env.cell
-        rail = _hold_rail_axis(cell.cfg, "press")
-        away = cell.cfg.scene_box.rotation @ press_frame(cell.cfg).R[:, 1]
-        assert rail == int(np.argmax(np.abs(away)))
+        axis, away = _hold_rail(cell.cfg, "press")
+        assert np.allclose(away, cell.cfg.scene_box.rotation @ press_frame(cell.cfg).R[:, 1])
+        assert 0.99 < abs(away[axis]) < 1.0  # the yaw tilts the rail off the world axis
         held = np.flatnonzero(cell.cm.patch.held)
         start = cell.cm.patch.positions[held]  # the layout, before the touch-down
         a = np.zeros(13, dtype=np.float32)
@@ -475,11 +483,12 @@ def test_vertical_press_held_end_slides_along_the_face_only():
             _, _, term, trunc, info = env.step(a)
             done = term or trunc
         moved = cell.data.flexvert_xpos[held] - start
-        across = np.delete(moved, rail, axis=1)
-        assert np.abs(across).max() < 5e-4  # held across the rail
-        assert np.abs(moved[:, rail]).max() > 1e-3  # the laid-flat bulge pushed it along
+        along = moved @ away
+        across = moved - np.outer(along, away)
+        assert np.abs(across).max() < 5e-4  # held across the rail, which follows face B
+        assert np.abs(along).max() > 1e-3  # the laid-flat bulge pushed it along
         assert info["outcome"] != "wrinkle"
     finally:
         env.close()
     # Top- and bottom-edge presses keep the fixed hold.
-    assert _hold_rail_axis(PaperWrapEnv(subtask="CT1-1").cell_cfg, "press") is None
+    assert _hold_rail(PaperWrapEnv(subtask="CT1-1").cell_cfg, "press") is None

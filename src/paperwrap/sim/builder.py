@@ -319,19 +319,23 @@ def _add_paper(spec: mujoco.MjSpec, cfg: CellConfig, patch: PatchGeometry) -> li
     return names
 
 
-def _hold_rail_axis(cfg: CellConfig, kind: str) -> int | None:
-    """World axis (0–2) along which a vertical-edge press's held end may slide, else None.
+def _hold_rail(cfg: CellConfig, kind: str) -> tuple[int, np.ndarray] | None:
+    """(world axis, unit direction) of a vertical-edge press's held-end rail, else None.
 
-    On the end face the direction away from the vertical edge is horizontal, so gravity does
-    not pull the held end along it; the vertices' slides are world-aligned, so the free one is
-    the world axis closest to that direction.
+    The held end may slide along face B away from the vertical edge. That direction is
+    horizontal, so gravity does not pull the held end along it. The vertices' slides are
+    world-aligned: the held end moves freely on the world slide closest to the direction
+    (the returned axis), and the other two slides follow it along the exact direction. A box
+    yawed off the world axes then still slides its held end along face B, not into the box or
+    off it (with a bare world-axis rail, a yaw of −0.3° jammed it and the press wrinkled).
     """
     if kind != "press" or cfg.press_edge != "vertical":
         return None
     from paperwrap.sim.scene import press_frame
 
     away = cfg.scene_box.rotation @ press_frame(cfg).R[:, 1]
-    return int(np.argmax(np.abs(away)))
+    away = away / np.linalg.norm(away)
+    return int(np.argmax(np.abs(away))), away
 
 
 def calibrated_bend_yield(cfg: CellConfig) -> float:
@@ -382,23 +386,29 @@ def build_cell(cfg: CellConfig, kind: str, *, with_paper: bool = True) -> CellMo
         # at 7 N). A direct stiffness (negative solref) makes the pinch rigid.
         eq.solimp = [0.9999, 0.9999, 0.001, 0.5, 2]
         eq_names.append(f"grasp{j}")
-    rail = _hold_rail_axis(cfg, kind)
+    rail = _hold_rail(cfg, kind)
     for i in np.flatnonzero(patch.held):
         if rail is not None:
             # The held end may slide along face B, away from the edge: the sheet beyond the
             # patch moves with it when the press lays the bulge flat (otherwise the bulge's
-            # extra length has nowhere to go but into a buckle). Held across that direction.
+            # extra length has nowhere to go but into a buckle). Across that direction it is
+            # held: each other slide k is tied to the free one r along the direction a,
+            # q_k = d_k + (a_k / a_r)(q_r − d_r), with d the start offset from the flat layout.
+            axis, away = rail
             d = patch.positions[i] - patch.flat_positions[i]
             for k in range(3):
-                if k == rail:
+                if k == axis:
                     continue
+                slope = float(away[k] / away[axis])
                 eq = spec.add_equality(
                     type=mujoco.mjtEq.mjEQ_JOINT,
                     name=f"hold{i}_{'xyz'[k]}",
                     name1=f"pv{i}_{'xyz'[k]}",
+                    name2=f"pv{i}_{'xyz'[axis]}",
                     objtype=mujoco.mjtObj.mjOBJ_JOINT,
                 )
-                eq.data[0] = float(d[k])
+                eq.data[0] = float(d[k] - slope * d[axis])
+                eq.data[1] = slope
                 eq.solref = [-GRASP_STIFFNESS, -GRASP_DAMPING]
                 eq.solimp = [0.9999, 0.9999, 0.001, 0.5, 2]
             continue
