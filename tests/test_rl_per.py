@@ -77,6 +77,32 @@ def test_replay_round_trip_keeps_transitions_and_priorities(tmp_path, sampler):
         np.testing.assert_array_equal(z["obs"], obs)
 
 
+@pytest.mark.parametrize("sampler", ["cpprb", "seeded"])
+def test_samples_are_the_transitions_stored_at_their_indexes(sampler):
+    """Each sampled row is the transition added at its index (the seeded sampler once drew
+    rows of zeros: it kept no copy of what was added)."""
+    n = 50
+    code = np.arange(n, dtype=np.float32)
+    rb = PrioritizedReplay(1000, OBS, ACT, sampler=sampler)
+    # Added in two chunks, as the actors send them.
+    for lo, hi in ((0, 20), (20, n)):
+        c = code[lo:hi]
+        rb.add(
+            np.repeat(c[:, None], OBS, 1),
+            np.repeat(-c[:, None], ACT, 1),
+            10 + c,
+            np.repeat(c[:, None] + 0.5, OBS, 1),
+            (c % 2 == 0).astype(np.float32),
+        )
+    s = rb.sample(32, 0.4)
+    i = torch.as_tensor(s.indexes, dtype=torch.float32)
+    assert torch.equal(s.observations, i[:, None].expand(-1, OBS))
+    assert torch.equal(s.actions, -i[:, None].expand(-1, ACT))
+    assert torch.equal(s.rewards, 10 + i[:, None])
+    assert torch.equal(s.next_observations, i[:, None].expand(-1, OBS) + 0.5)
+    assert torch.equal(s.dones, (i[:, None] % 2 == 0).float())
+
+
 def test_seeded_sampler_repeats_and_matches_the_priorities():
     a, b = _filled(100, sampler="seeded"), _filled(100, sampler="seeded")
     for rb in (a, b):

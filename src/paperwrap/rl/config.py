@@ -126,9 +126,10 @@ class PERConfig(_Strict):
     beta0: float = Field(default=0.4, ge=0, le=1)  # annealed linearly to beta_final
     beta_final: float = Field(default=1.0, ge=0, le=1)
     eps: float = Field(default=1e-6, gt=0)
-    # "cpprb": cpprb's sum tree (its C++ generator cannot be seeded); "seeded": the same sampling
-    # in numpy with a seeded generator, for runs that must repeat exactly (rl.per).
-    sampler: Literal["cpprb", "seeded"] = "cpprb"
+    # "seeded": cpprb's stratified proportional sampling done in numpy with a seeded generator,
+    # so that a run repeats exactly (rl.per; ≈ 0.1 ms a batch at this replay size, against a
+    # 10 ms update); "cpprb": cpprb's sum tree, whose C++ generator cannot be seeded.
+    sampler: Literal["cpprb", "seeded"] = "seeded"
 
 
 class ExplorationConfig(_Strict):

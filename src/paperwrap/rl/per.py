@@ -106,6 +106,10 @@ class PrioritizedReplay:
         self.rb.add(obs=obs, act=act, rew=rew, next_obs=next_obs, done=done, priorities=priorities)
         idx = (start + np.arange(n)) % self.size
         self.priorities[idx] = priorities
+        if self.sampler == "seeded":  # the numpy copy that the seeded sampler draws from
+            given = {"obs": obs, "act": act, "rew": rew, "next_obs": next_obs, "done": done}
+            for k, v in given.items():
+                self.data[k][idx] = np.asarray(v, np.float32).reshape(n, -1)
 
     def max_priority(self) -> float:
         n = len(self)
