@@ -4,8 +4,9 @@
                                      [--phases FT,CT1,CT2] [--skip-ablation] [--reuse-stage1]
 
 The seed's stages for each phase (1: no paper, 2: medium, 3: thin and thick), then the Table IV
-ablation variants. Each stage-2 run is followed by `paperwrap rl select`: the snapshot with the
-best outcomes on the validation seeds becomes its policy (stage 3 starts from it). The ablation
+ablation variants. Each stage-1 and stage-2 run is followed by `paperwrap rl select`: the
+snapshot with the best outcomes on the validation seeds (medium paper) becomes its policy, the
+one the next stage starts from. The ablation
 variants are not selected: Table IV compares them at one budget. All are trained with seed 0
 and one Ray actor, with the budgets below: the seed's stage 2 for FT and CT1, reduced elsewhere
 (all of the seed's 50k/30k/30k, 40k/30k/30k and 20k take hours on two cores). Each policy, its
@@ -29,6 +30,12 @@ DEST = REPO / "src" / "paperwrap" / "data" / "policies"
 # Table I measures: FT and CT1 get the seed's 40k and 30k there; the rest is reduced (CT2
 # starts near its best from stage 1).
 STEPS = {"FT": (9000, 40000, 3000), "CT1": (6000, 30000, 3000), "CT2": (6000, 12000, 3000)}
+# Stage 1 never sees paper, and how its gains carry the sheet is left to chance: one FT stage 1
+# succeeded 12 of 12 validation runs on paper at 5k steps and 0 of 12 at its end (9k). Its
+# snapshots (every STAGE1_CHECKPOINT_EVERY steps) are scored on the medium paper with the force
+# constants applied, STAGE1_SELECT_RUNS validation runs per subtask, and the best is handed on.
+STAGE1_CHECKPOINT_EVERY = 3000
+STAGE1_SELECT_RUNS = 5
 # Stage 2 holds the actor for its first 5k steps (rl.config.STAGE2_CRITIC_WARMUP): 4k after it.
 ABLATION_STEPS = 9000
 COMMON = ["--seed", "0", "--actors", "1", "--no-progress", "--json"]
@@ -48,9 +55,9 @@ def _train(args: list[str]) -> dict:
     return _cli(["rl", "train", *args])
 
 
-def _select(run: Path) -> int:
+def _select(run: Path, runs: int = 10) -> int:
     """Install the run's best snapshot on the validation seeds (`rl select`); its step."""
-    return int(_cli(["rl", "select", str(run), "--json"])["selected"])
+    return int(_cli(["rl", "select", str(run), "--runs", str(runs), "--json"])["selected"])
 
 
 def _copy(run: Path, dest: Path) -> dict:
@@ -118,10 +125,14 @@ def main() -> None:
             name = f"{phase}-stage{stage}" + (f"-{paper}" if paper else "")
             if paper:
                 opts += ["--paper", paper]
+            if stage == 1:
+                opts += ["--checkpoint-every", str(STAGE1_CHECKPOINT_EVERY)]
             run = root / name
             if not (a.reuse_stage1 and stage == 1 and (run / "policy.pt").exists()):
                 run = Path(_train(opts).get("run_dir", run))
             budget = str(steps)
+            if stage == 1:  # scored on paper before hand-over (fixed force constants applied)
+                budget += f" (step {_select(run, STAGE1_SELECT_RUNS)} selected on paper)"
             if stage == 2:  # early stopping: stage 3 and Table I get the validated snapshot
                 budget += f" (step {_select(run)} selected)"
             rows.append(_row(name, opts, budget, _copy(run, DEST / name)))
