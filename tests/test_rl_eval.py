@@ -193,3 +193,15 @@ def test_validation_seeds_are_apart_from_evaluation_and_training(policies, monke
 def test_validation_is_refused_with_the_ablation():
     res = CliRunner().invoke(app, ["rl", "eval", "--ablation", "--validation"])
     assert res.exit_code == 2 and "--validation" in res.output
+
+
+def test_every_committed_policy_matches_this_cell_env_and_il():
+    """The policies `rl eval` loads by default were trained on this tree's physics, env and IL
+    nets: a change there that is not followed by a retrain fails here, not in a user's table."""
+    from paperwrap.rl.evaluate import _checked, default_policy_dir
+
+    paths = sorted(default_policy_dir().rglob("policy.pt"))
+    # Stages 1-3 of three phases, and the ablation's variants of FT and CT1.
+    assert len(paths) == 18
+    for path in paths:
+        _checked(path, allow_mismatch=False)  # raises PolicyMismatch naming the part
