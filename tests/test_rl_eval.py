@@ -205,3 +205,20 @@ def test_every_committed_policy_matches_this_cell_env_and_il():
     assert len(paths) == 18
     for path in paths:
         _checked(path, allow_mismatch=False)  # raises PolicyMismatch naming the part
+
+
+def test_the_ablation_runs_only_the_phases_asked_for(tmp_path):
+    from paperwrap.rl.evaluate import ablation_table
+
+    # No policies in the folder: each variant the table would run is reported missing.
+    res = ablation_table(tmp_path, phases=("CT1",), workers=1)
+    assert set(res["missing"]) == {"il_rl/CT1", "rl_only/CT1", "position_only/CT1"}
+    both = ablation_table(tmp_path, workers=1)
+    assert {k.split("/")[1] for k in both["missing"]} == {"FT", "CT1"}
+    with pytest.raises(ValueError, match="covers the phases FT, CT1"):
+        ablation_table(tmp_path, phases=("CT2",), workers=1)
+
+
+def test_the_ablation_refuses_a_phase_it_does_not_cover():
+    res = CliRunner().invoke(app, ["rl", "eval", "--ablation", "--phases", "CT2"])
+    assert res.exit_code == 2 and "--phases FT, CT1 or FT,CT1" in res.output

@@ -108,7 +108,7 @@ def select(
 
     try:
         result = select_policy(run_dir, runs=runs, workers=workers, allow_mismatch=allow_mismatch)
-    except (PolicyMismatch, FileNotFoundError) as exc:
+    except (PolicyMismatch, FileNotFoundError, ValueError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise SystemExit(2) from None
     Console().print(render_selection(result))
@@ -152,7 +152,9 @@ def evaluate(
         help="folder with <phase>-stage<n>[-paper]/policy.pt (default: the committed ones; "
         "their ablation/ folder for --ablation)",
     ),
-    phases: str = typer.Option("FT,CT1,CT2", help="comma-separated phases"),
+    phases: str = typer.Option(
+        "FT,CT1,CT2", help="comma-separated phases (--ablation: FT and/or CT1, default both)"
+    ),
     runs: int = typer.Option(10, min=1, help="runs per subtask (the seed: 10)"),
     nominal: str | None = typer.Option(None, help="il, scripted (default: il if found)"),
     sweep_json: Path | None = typer.Option(
@@ -191,8 +193,15 @@ def evaluate(
         raise SystemExit(2)
     try:
         if ablation:
+            if phases == "FT,CT1,CT2":  # the default: Table IV's two phases
+                sel = ["FT", "CT1"]
             result = ablation_table(
-                pdir, nominal=nominal, runs=runs * 2, workers=workers, allow_mismatch=allow_mismatch
+                pdir,
+                nominal=nominal,
+                runs=runs * 2,
+                workers=workers,
+                allow_mismatch=allow_mismatch,
+                phases=tuple(sel),
             )
         else:
             result = evaluate_table(
@@ -207,7 +216,7 @@ def evaluate(
                 allow_mismatch=allow_mismatch,
                 validation=validation,
             )
-    except (PolicyMismatch, FileNotFoundError) as exc:
+    except (PolicyMismatch, FileNotFoundError, ValueError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise SystemExit(2) from None
     out.mkdir(parents=True, exist_ok=True)

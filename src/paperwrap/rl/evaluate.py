@@ -30,6 +30,7 @@ from paperwrap.rl.envs import EnvSpec, phase_subtasks
 from paperwrap.rl.hashing import PolicyMismatch, check_hashes, config_hashes
 
 __all__ = [
+    "ABLATION_PHASES",
     "SEED_TABLE_I",
     "PolicyMismatch",
     "ablation_table",
@@ -282,6 +283,10 @@ def evaluate_table(
     return result
 
 
+# The seed's Table IV: FT-1 and CT1-1.
+ABLATION_PHASES = ("FT", "CT1")
+
+
 def ablation_table(
     pdir: Path,
     *,
@@ -289,8 +294,15 @@ def ablation_table(
     runs: int = 20,
     workers: int = 2,
     allow_mismatch: bool = False,
+    phases: tuple[str, ...] = ABLATION_PHASES,
 ) -> dict:
     """Table IV on FT-1 and CT1-1: IL + RL, only RL (linear nominal), only position control."""
+    wrong = [p for p in phases if p not in ABLATION_PHASES]
+    if wrong or not phases:
+        raise ValueError(
+            f"the ablation (Table IV) covers the phases {', '.join(ABLATION_PHASES)}; "
+            f"got {', '.join(phases) or 'none'}: pass --phases FT, CT1 or FT,CT1"
+        )
     variants = {
         "il_rl": ("", nominal),
         "rl_only": ("-linear", "linear"),
@@ -298,7 +310,7 @@ def ablation_table(
     }
     jobs, keys, missing = [], [], {}
     for name, (suffix, nom) in variants.items():
-        for phase in ("FT", "CT1"):
+        for phase in phases:
             path = _policy_path(pdir, phase, 2, "medium", suffix)
             if not path.exists():
                 missing[f"{name}/{phase}"] = (
