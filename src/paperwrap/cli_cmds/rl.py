@@ -108,7 +108,7 @@ def select(
 
     try:
         result = select_policy(run_dir, runs=runs, workers=workers, allow_mismatch=allow_mismatch)
-    except (PolicyMismatch, FileNotFoundError, ValueError) as exc:
+    except (PolicyMismatch, FileNotFoundError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise SystemExit(2) from None
     Console().print(render_selection(result))
@@ -152,8 +152,8 @@ def evaluate(
         help="folder with <phase>-stage<n>[-paper]/policy.pt (default: the committed ones; "
         "their ablation/ folder for --ablation)",
     ),
-    phases: str = typer.Option(
-        "FT,CT1,CT2", help="comma-separated phases (--ablation: FT and/or CT1, default both)"
+    phases: str | None = typer.Option(
+        None, help="comma-separated phases (default: FT,CT1,CT2; FT,CT1 for --ablation)"
     ),
     runs: int = typer.Option(10, min=1, help="runs per subtask (the seed: 10)"),
     nominal: str | None = typer.Option(None, help="il, scripted (default: il if found)"),
@@ -175,8 +175,10 @@ def evaluate(
     """The seed's Table I (II with --paper thin|thick, IV with --ablation), Wilson 95 % CIs."""
     from rich.console import Console
 
+    from paperwrap.rl.config import PHASES
     from paperwrap.rl.envs import default_nominal
     from paperwrap.rl.evaluate import (
+        ABLATION_PHASES,
         PolicyMismatch,
         ablation_table,
         default_policy_dir,
@@ -187,27 +189,25 @@ def evaluate(
     nominal = nominal or default_nominal()
     # The ablation's variants share one budget: they live apart from the Table I policies.
     pdir = policy_dir or (default_policy_dir() / "ablation" if ablation else default_policy_dir())
-    sel = [p.strip() for p in phases.split(",") if p.strip()]
+    sel = [p.strip() for p in phases.split(",") if p.strip()] if phases else None
     if ablation and validation:
         typer.echo("error: --validation applies to Tables I and II, not to --ablation", err=True)
         raise SystemExit(2)
     try:
         if ablation:
-            if phases == "FT,CT1,CT2":  # the default: Table IV's two phases
-                sel = ["FT", "CT1"]
             result = ablation_table(
                 pdir,
                 nominal=nominal,
                 runs=runs * 2,
                 workers=workers,
                 allow_mismatch=allow_mismatch,
-                phases=tuple(sel),
+                phases=tuple(sel) if sel is not None else ABLATION_PHASES,
             )
         else:
             result = evaluate_table(
                 pdir,
                 paper=paper,
-                phases=sel,
+                phases=sel if sel is not None else PHASES,
                 runs=runs,
                 nominal=nominal,
                 sweep_json=sweep_json,
