@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ema", "force_tracking", "learning_curves", "optimal_return"]
+__all__ = ["ema", "force_trace", "force_tracking", "learning_curves", "optimal_return"]
 
 
 def ema(x: np.ndarray, alpha: float = 0.05) -> np.ndarray:
@@ -97,8 +97,16 @@ def learning_curves(run_dir: Path) -> Path | None:
     return out
 
 
-def force_tracking(policy, spec, out: Path, *, seed: int = 9_000_000, subtask: str | None = None):
-    """Target f_idl against measured force (x, y, z) over one deterministic episode."""
+def force_trace(
+    policy, spec, *, seed: int = 9_000_000, subtask: str | None = None
+) -> tuple[np.ndarray, np.ndarray, str]:
+    """(target, measured, outcome) over one deterministic episode, both (T, 3) in the world frame.
+
+    ``info["f_c"]`` is the wrist reading in the sensor's own frame, while f_idl is a world
+    direction: plotted side by side they compare different axes (the press tool stands 45° into
+    the face). The reading is rotated into the world frame by the sensor's orientation at the
+    end of the step, as the controller rotates it (``PaperWrapEnv._applied_wrench``).
+    """
     from paperwrap.rl.envs import phase_subtasks
 
     subtask = subtask or phase_subtasks(spec.phase)[0]
@@ -110,25 +118,35 @@ def force_tracking(policy, spec, out: Path, *, seed: int = 9_000_000, subtask: s
         while True:
             obs, _, term, trunc, info = env.step(policy.act_at(t, obs))
             t += 1
+            cell = env.unwrapped.cell  # rebuilt by reset() for the box pose it draws
+            R = cell.data.site_xmat[cell.cm.ft_site].reshape(3, 3)
             target.append(info["f_idl"])
-            measured.append(info["f_c"])
+            measured.append(R @ info["f_c"])
             if term or trunc:
                 break
     finally:
         env.close()
-    target, measured = np.array(target), np.array(measured)
+    return np.array(target), np.array(measured), info["outcome"]
+
+
+def force_tracking(policy, spec, out: Path, *, seed: int = 9_000_000, subtask: str | None = None):
+    """Target f_idl against measured force (world x, y, z) over one deterministic episode."""
+    from paperwrap.rl.envs import phase_subtasks
+
+    subtask = subtask or phase_subtasks(spec.phase)[0]
+    target, measured, outcome = force_trace(policy, spec, seed=seed, subtask=subtask)
     t = np.arange(len(target)) * 0.05
     plt = _plt()
     fig, axes = plt.subplots(3, 1, figsize=(6, 5), sharex=True)
     for k, ax in enumerate(axes):
         ax.plot(t, target[:, k], "--", label="target f_idl")
-        ax.plot(t, measured[:, k], label="measured")
-        ax.set_ylabel(f"F{'xyz'[k]} [N]")
+        ax.plot(t, measured[:, k], label="measured (wrist, rotated to world)")
+        ax.set_ylabel(f"F{'xyz'[k]} world [N]")
     axes[0].legend(fontsize=7)
-    axes[0].set_title(f"{subtask}: force tracking ({info['outcome']})", fontsize=9)
+    axes[0].set_title(f"{subtask}: force tracking ({outcome})", fontsize=9)
     axes[-1].set_xlabel("t [s]")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
     plt.close(fig)
-    return out, info["outcome"]
+    return out, outcome
