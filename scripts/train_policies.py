@@ -27,9 +27,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 DEST = REPO / "src" / "paperwrap" / "data" / "policies"
 # Budgets [env steps]: stage 1, stage 2, stage 3 (each of thin and thick). Stage 2 is what
-# Table I measures: FT and CT1 get the seed's 40k and 30k there; the rest is reduced (CT2
-# starts near its best from stage 1).
-STEPS = {"FT": (9000, 40000, 3000), "CT1": (6000, 30000, 3000), "CT2": (6000, 12000, 3000)}
+# Table I measures: FT and CT1 get the seed's 40k and 30k there; CT1 also gets the seed's 30k
+# in stage 1 (at 6k, its stage 2 scored 61 of 80 validation runs at best; from 30k, 71). The
+# rest is reduced (CT2 starts near its best from stage 1).
+STEPS = {"FT": (9000, 40000, 3000), "CT1": (30000, 30000, 3000), "CT2": (6000, 12000, 3000)}
 # Stage 1 never sees paper, and how its gains carry the sheet is left to chance: one FT stage 1
 # succeeded 12 of 12 validation runs on paper at 5k steps and 0 of 12 at its end (9k). Its
 # snapshots (every STAGE1_CHECKPOINT_EVERY steps) are scored on the medium paper with the force
