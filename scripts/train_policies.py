@@ -155,9 +155,9 @@ def main() -> None:
     cmd = "`python -m paperwrap.cli rl train` followed by the options listed"
     (DEST / "README.md").write_text(
         "# Committed policies\n\nTrained by `python scripts/train_policies.py` (seed 0, one Ray "
-        "actor, budgets reduced except FT and CT1 stage 2, see docs/rl.md): each is "
-        f"{cmd}, in this order. Each stage-2 run is then `python -m paperwrap.cli rl select "
-        "RUN_DIR`: its best snapshot on the validation seeds is the policy here (the steps "
+        "actor, budgets reduced except FT and CT1 stage 2 and CT1 stage 1, see docs/rl.md): "
+        f"each is {cmd}, in this order. Each stage-2 run is then `python -m paperwrap.cli rl "
+        "select RUN_DIR`: its best snapshot on the validation seeds is the policy here (the steps "
         "column names it; `selection.json` beside it has every snapshot's counts). `rl eval` "
         f"loads them from here by default.\n\n{head}\n"
         + "\n".join(_merged(DEST / "README.md", rows))
