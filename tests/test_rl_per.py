@@ -350,10 +350,12 @@ def test_warm_start_with_prior_weight_regularises_toward_the_initial_policy(tmp_
     )
     initial = load_policy(path)
     sac = {"learning_starts": 0, "batch_size": 32, "net_arch": [32, 32], "prior_weight": 1.0}
+    sac["prior_dims"] = [0, 1, 2, 3, 4, 5, 12]
     cfg = TrainConfig(phase="FT", stage=2, steps=100, init_from=str(path), sac=sac)
     lr = Learner(cfg, tmp_path / "run", progress=False)
     prior = lr.model.prior_actor
     assert prior is not None and lr.model.prior_weight == 1.0
+    assert lr.model.prior_dims == [0, 1, 2, 3, 4, 5, 12]
     assert not any(p.requires_grad for p in prior.parameters())
     obs = np.random.default_rng(3).uniform(-1, 1, (8, OBS)).astype(np.float32)
     with torch.no_grad():
@@ -375,6 +377,27 @@ def test_warm_start_with_prior_weight_regularises_toward_the_initial_policy(tmp_
     sac["prior_weight"] = 0.0
     off = TrainConfig(phase="FT", stage=2, steps=100, init_from=str(path), sac=sac)
     assert Learner(off, tmp_path / "off", progress=False).model.prior_actor is None
+
+
+def test_prior_penalty_holds_only_the_dims_asked_for():
+    import copy
+
+    from paperwrap.rl.config import SACConfig
+    from paperwrap.rl.sac import prior_penalty
+
+    m = _model()
+    prior = copy.deepcopy(m.actor)
+    with torch.no_grad():
+        prior.mu.bias[12] += 2.0  # the prior differs only on f_r
+    obs = torch.zeros(4, OBS)
+    gains = [0, 1, 2, 3, 4, 5]
+    assert prior_penalty(m.actor, prior, obs, {}, gains).item() == pytest.approx(0.0, abs=1e-7)
+    assert prior_penalty(m.actor, prior, obs, {}, [5, 12]).item() > 0.1
+    assert prior_penalty(m.actor, prior, obs, {}).item() > 0.1
+    assert SACConfig(prior_dims=gains).prior_dims == gains
+    for bad in ([], [0, 0], [13], [-1]):
+        with pytest.raises(ValueError, match="prior_dims"):
+            SACConfig(prior_dims=bad)
 
 
 def test_prior_weight_is_constant_or_falls_linearly_to_its_final_value():

@@ -12,7 +12,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from paperwrap.envs.actions import F_R_INDEX
+from paperwrap.envs.actions import ACTION_DIM, F_R_INDEX
 
 __all__ = [
     "KIND_OF_PHASE",
@@ -112,6 +112,9 @@ class SACConfig(_Strict):
     prior_weight: float = Field(default=0.0, ge=0)
     # If set, the weight goes linearly from prior_weight to this over the run (None: constant).
     prior_weight_final: float | None = Field(default=None, ge=0)
+    # The action dims the penalty holds (None: all the run sets). [0, 1, 2, 3, 4, 5] holds the
+    # position gains that stage 1 learned and leaves the force part free to move.
+    prior_dims: list[int] | None = None
     # CAPS (Mysore et al. 2021): actor-loss penalties on the change of the deterministic action
     # from s to the next state (temporal) and to s plus N(0, smooth_sigma²) (spatial), relative
     # to the batch's mean |Q|; 0 turns each off. The seed's gains change every step; nothing
@@ -119,6 +122,18 @@ class SACConfig(_Strict):
     smooth_temporal: float = Field(default=0.0, ge=0)
     smooth_spatial: float = Field(default=0.0, ge=0)
     smooth_sigma: float = Field(default=0.05, gt=0)
+
+    @model_validator(mode="after")
+    def _prior_dims_in_range(self) -> SACConfig:
+        dims = self.prior_dims
+        if dims is not None and (
+            not dims or len(set(dims)) != len(dims) or not all(0 <= k < ACTION_DIM for k in dims)
+        ):
+            raise ValueError(
+                f"sac.prior_dims must list distinct action dims in 0..{ACTION_DIM - 1} "
+                f"(0-5 position gains, 6-11 force gains, {F_R_INDEX} f_r), got {dims}"
+            )
+        return self
 
 
 class PERConfig(_Strict):

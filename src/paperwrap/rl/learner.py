@@ -165,6 +165,7 @@ class Learner:
             # Rebuilt from the same file on --resume: the prior never changes during a run.
             self.model.prior_actor = self._prior_actor(Path(self.cfg.init_from))
             self.model.prior_weight = self.cfg.sac.prior_weight
+            self.model.prior_dims = self.cfg.sac.prior_dims
         s = self.cfg.sac
         from paperwrap.envs import OBS_DIM
         from paperwrap.envs.actions import ACTION_DIM

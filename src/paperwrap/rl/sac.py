@@ -74,17 +74,23 @@ def pin_fixed_dims(actor, fixed: dict[int, float]) -> None:
             actor.log_std.bias[k] = b_std
 
 
-def prior_penalty(actor, prior, obs: th.Tensor, fixed: dict[int, float]) -> th.Tensor:
+def prior_penalty(
+    actor, prior, obs: th.Tensor, fixed: dict[int, float], dims: list[int] | None = None
+) -> th.Tensor:
     """Mean squared distance of the actor's deterministic actions from the prior's, free dims.
 
     Measured in the squashed action space ([-1, 1] per dim), summed over the dims the policy
-    sets and averaged over the batch. The prior is the frozen policy a stage starts from.
+    sets (only those in ``dims`` when given) and averaged over the batch. The prior is the
+    frozen policy a stage starts from.
     """
     mean, _, _ = actor.get_action_dist_params(obs)
     with th.no_grad():
         prior_mean, _, _ = prior.get_action_dist_params(obs)
     diff = (th.tanh(mean) - th.tanh(prior_mean)) ** 2
-    free = [k for k in range(diff.shape[1]) if k not in {int(i) for i in fixed}]
+    held = range(diff.shape[1]) if dims is None else dims
+    free = [k for k in held if k not in {int(i) for i in fixed}]
+    if not free:
+        return diff.sum(dim=1).mean() * 0.0
     return diff[:, free].sum(dim=1).mean()
 
 
@@ -140,6 +146,7 @@ class PERSAC(SAC):
     # its weight is relative to the batch's mean |Q|, as TD3+BC scales its BC term.
     prior_actor = None
     prior_weight: float = 0.0
+    prior_dims: list[int] | None = None  # the dims it holds (None: every free dim)
     # CAPS smoothness weights (temporal, spatial) and the spatial term's observation noise;
     # like the prior's weight, relative to the batch's mean |Q|.
     smooth_weights: tuple[float, float] = (0.0, 0.0)
@@ -217,7 +224,11 @@ class PERSAC(SAC):
                 actor_loss = (ent_coef * log_prob - min_q_pi).mean()
                 if self.prior_actor is not None and self.prior_weight > 0:
                     pen = prior_penalty(
-                        self.actor, self.prior_actor, batch.observations, self.fixed_dims
+                        self.actor,
+                        self.prior_actor,
+                        batch.observations,
+                        self.fixed_dims,
+                        self.prior_dims,
                     )
                     actor_loss = actor_loss + (
                         self.prior_weight * min_q_pi.abs().mean().detach() * pen
