@@ -180,6 +180,7 @@ def evaluate(
     from paperwrap.rl.evaluate import (
         ABLATION_PHASES,
         PolicyMismatch,
+        TableArgumentError,
         ablation_table,
         default_policy_dir,
         evaluate_table,
@@ -216,7 +217,7 @@ def evaluate(
                 allow_mismatch=allow_mismatch,
                 validation=validation,
             )
-    except (PolicyMismatch, FileNotFoundError, ValueError) as exc:
+    except (PolicyMismatch, FileNotFoundError, TableArgumentError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise SystemExit(2) from None
     out.mkdir(parents=True, exist_ok=True)

@@ -33,6 +33,7 @@ __all__ = [
     "ABLATION_PHASES",
     "SEED_TABLE_I",
     "PolicyMismatch",
+    "TableArgumentError",
     "ablation_table",
     "best_fixed_action",
     "default_policy_dir",
@@ -45,6 +46,10 @@ EVAL_SEED0 = 2_000_000_000
 # A third range, apart from training (< 1.1e9) and evaluation (≥ 2e9): candidates are compared
 # here, so that the evaluation seeds only ever report a choice already made.
 VALIDATION_SEED0 = 1_500_000_000
+
+
+class TableArgumentError(ValueError):
+    """A paper or phase that the table does not cover: the CLI reports it and exits 2."""
 
 
 def trial_seed(seed0: int, subtask_index: int, run: int) -> int:
@@ -237,13 +242,13 @@ def evaluate_table(
     """
     seed0 = VALIDATION_SEED0 if validation else EVAL_SEED0
     if paper not in ("thin", "medium", "thick"):
-        raise ValueError(f"unknown paper '{paper}': use thin, medium or thick")
+        raise TableArgumentError(f"unknown paper '{paper}': use thin, medium or thick")
     settings: dict[str, dict] = {"initial": {}, "trained": {}, "best_fixed": {}}
     jobs, keys = [], []
     details: dict = {"per_subtask": {}, "best_fixed_rows": {}, "policies": {}}
     for phase in phases:
         if phase not in PHASES:
-            raise ValueError(f"unknown phase '{phase}': use {', '.join(PHASES)}")
+            raise TableArgumentError(f"unknown phase '{phase}': use {', '.join(PHASES)}")
         init = _policy_path(pdir, phase, 1, paper)
         trained = _policy_path(pdir, phase, 2 if paper == "medium" else 3, paper)
         for p in (init, trained):
@@ -299,7 +304,7 @@ def ablation_table(
     """Table IV on FT-1 and CT1-1: IL + RL, only RL (linear nominal), only position control."""
     wrong = [p for p in phases if p not in ABLATION_PHASES]
     if wrong or not phases:
-        raise ValueError(
+        raise TableArgumentError(
             f"the ablation (Table IV) covers the phases {', '.join(ABLATION_PHASES)}; "
             f"got {', '.join(phases) or 'none'}: pass --phases FT, CT1 or FT,CT1"
         )

@@ -89,9 +89,7 @@ def prior_penalty(
     diff = (th.tanh(mean) - th.tanh(prior_mean)) ** 2
     held = range(diff.shape[1]) if dims is None else dims
     free = [k for k in held if k not in {int(i) for i in fixed}]
-    if not free:
-        return diff.sum(dim=1).mean() * 0.0
-    return diff[:, free].sum(dim=1).mean()
+    return diff[:, free].sum(dim=1).mean()  # 0 (with a gradient) when no dim is left
 
 
 def smoothness_penalty(
