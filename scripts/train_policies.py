@@ -9,8 +9,8 @@ snapshot with the best outcomes on the validation seeds (medium paper; stage 3 o
 paper) becomes its policy, the one the next stage starts from. A 3k-step stage 3 has one
 snapshot, its final policy, so selection keeps it. The ablation variants are not selected:
 Table IV compares them at one budget. All are trained with seed 0 and one Ray actor, with the
-budgets below: the seed's stage 2 for FT and every CT1 stage, reduced elsewhere
-(all of the seed's 50k/30k/30k, 40k/30k/30k and 20k take hours on two cores). Each policy, its
+seed's budgets (stage 1: 50k FT / 30k CT1 / 30k CT2, stage 2: 40k / 30k / 30k, stage 3: 20k
+per paper); about 2 h 15 min on two cores, selections included. Each policy, its
 learning curves and its force-tracking plot are copied to src/paperwrap/data/policies/
 (ablation/ for Table IV), and each folder's README lists the exact command, the budget and the
 hashes the policy stored.
@@ -27,12 +27,11 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 DEST = REPO / "src" / "paperwrap" / "data" / "policies"
-# Budgets [env steps]: stage 1, stage 2, stage 3 (each of thin and thick). Stage 2 is what
-# Table I measures: FT and CT1 get the seed's 40k and 30k there. CT1 also gets the seed's 30k
-# in stage 1 (at 6k, its stage 2 scored 61 of 80 validation runs at best; from 30k, 71) and
-# its 20k in stage 3 (validation, best snapshot against the 3k run: thin 68 against 64, thick
-# 57 against 52 of 80). The rest is reduced (CT2 starts near its best from stage 1).
-STEPS = {"FT": (9000, 40000, 3000), "CT1": (30000, 30000, 20000), "CT2": (6000, 12000, 3000)}
+# Budgets [env steps]: stage 1, stage 2, stage 3 (each of thin and thick), the seed's for every
+# phase. Earlier sets ran reduced budgets (FT 9k/40k/3k, CT1 6k/30k/3k, CT2 6k/12k/3k); CT1's
+# move to the seed's stage 1 lifted its best stage-2 validation count from 61 to 71 of 80, and
+# its stage 3 at 20k beat the 3k run on both papers (docs/rl.md).
+STEPS = {"FT": (50000, 40000, 20000), "CT1": (30000, 30000, 20000), "CT2": (30000, 30000, 20000)}
 # Stage 1 never sees paper, and how its gains carry the sheet is left to chance: one FT stage 1
 # succeeded 12 of 12 validation runs on paper at 5k steps and 0 of 12 at its end (9k). Its
 # snapshots (every STAGE1_CHECKPOINT_EVERY steps) are scored on the medium paper with the force
@@ -157,7 +156,7 @@ def main() -> None:
     cmd = "`python -m paperwrap.cli rl train` followed by the options listed"
     (DEST / "README.md").write_text(
         "# Committed policies\n\nTrained by `python scripts/train_policies.py` (seed 0, one Ray "
-        "actor, budgets reduced except FT's stage 2 and CT1's, see docs/rl.md): "
+        "actor, the seed's budgets, see docs/rl.md): "
         f"each is {cmd}, in this order. Each stage-2 and stage-3 run is then `python -m "
         "paperwrap.cli rl select RUN_DIR`: its best snapshot on the validation seeds is the "
         "policy here (the steps column names it; `selection.json` beside it has every "
