@@ -59,6 +59,30 @@ def test_same_seed_same_episode(fold_env):
     assert not np.array_equal(a, c)
 
 
+def test_reset_after_a_torn_episode_replays_a_fresh_env_step_for_step():
+    """rl eval reuses one env per worker across runs, so nothing may carry over a reset."""
+    const = np.zeros(13, dtype=np.float32)
+
+    def replay(env):
+        obs, _ = env.reset(seed=11)
+        return np.array([obs] + [env.step(const)[0] for _ in range(25)])
+
+    fresh, used = (PaperWrapEnv(subtask="FT-3", material="thin") for _ in range(2))
+    try:
+        # Bang-bang gains tear the thin sheet next to its pinned row (at step 12 for these seeds).
+        used.reset(seed=2)
+        rng = np.random.default_rng(2)
+        for _ in range(60):
+            *_, term, trunc, info = used.step(np.sign(rng.uniform(-1, 1, 13)).astype(np.float32))
+            if term or trunc:
+                break
+        assert info["outcome"] == Outcome.TEAR.value, info["outcome"]
+        np.testing.assert_array_equal(replay(used), replay(fresh))
+    finally:
+        fresh.close()
+        used.close()
+
+
 def test_action_map_ranges_and_mask():
     cfg = EnvConfig(fixed_actions={12: -1.0, 6: 1.0})
     amap = ActionMap(cfg)
