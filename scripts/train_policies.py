@@ -10,8 +10,9 @@ paper) becomes its policy, the one the next stage starts from. A 3k-step stage 3
 snapshot, its final policy, so selection keeps it. The ablation variants are not selected:
 Table IV compares them at one budget. All are trained with seed 0 and one Ray actor, with the
 seed's budgets (stage 1: 50k FT / 30k CT1 / 30k CT2, stage 2: 40k / 30k / 30k, stage 3: 20k
-per paper); about 2 h 15 min on two cores, selections included. Each policy, its
-learning curves and its force-tracking plot are copied to src/paperwrap/data/policies/
+per paper); about 2 h on two cores (FT and CT2 77 min, CT1 40 min), selections included.
+Each policy, its learning curves and its force-tracking plot are copied to
+src/paperwrap/data/policies/
 (ablation/ for Table IV), and each folder's README lists the exact command, the budget and the
 hashes the policy stored.
 """
