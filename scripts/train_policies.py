@@ -12,9 +12,8 @@ Table IV compares them at one budget. All are trained with seed 0 and one Ray ac
 seed's budgets (stage 1: 50k FT / 30k CT1 / 30k CT2, stage 2: 40k / 30k / 30k, stage 3: 20k
 per paper); about 2 h on two cores (FT and CT2 77 min, CT1 40 min), selections included.
 Each policy, its learning curves and its force-tracking plot are copied to
-src/paperwrap/data/policies/
-(ablation/ for Table IV), and each folder's README lists the exact command, the budget and the
-hashes the policy stored.
+src/paperwrap/data/policies/ (ablation/ for Table IV), and each folder's README lists the exact
+command, the budget and the hashes the policy stored.
 """
 
 from __future__ import annotations
