@@ -135,7 +135,7 @@ def main() -> None:
             budget = str(steps)
             if stage == 1:  # scored on paper before hand-over (fixed force constants applied)
                 budget += f" (step {_select(run, STAGE1_SELECT_RUNS)} selected on paper)"
-            if stage in (2, 3):  # early stopping: stage 3 and Tables I/II get the validated one
+            else:  # early stopping: stage 3 and Tables I/II get the validated snapshot
                 budget += f" (step {_select(run)} selected)"
             rows.append(_row(name, opts, budget, _copy(run, DEST / name)))
         if a.skip_ablation or phase == "CT2":

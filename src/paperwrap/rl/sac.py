@@ -88,7 +88,8 @@ def prior_penalty(
         prior_mean, _, _ = prior.get_action_dist_params(obs)
     diff = (th.tanh(mean) - th.tanh(prior_mean)) ** 2
     held = range(diff.shape[1]) if dims is None else dims
-    free = [k for k in held if k not in {int(i) for i in fixed}]
+    pinned = {int(i) for i in fixed}
+    free = [k for k in held if k not in pinned]
     return diff[:, free].sum(dim=1).mean()  # 0 (with a gradient) when no dim is left
 
 
