@@ -74,7 +74,7 @@ class _TerminatingEnv:
 
 
 class _OneEnv:
-    def next_episode(self):
+    def next_episode(self, probabilities=None):
         env = _TerminatingEnv()
         return "FT-1", env, np.zeros(31, np.float32)
 

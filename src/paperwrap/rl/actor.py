@@ -72,6 +72,9 @@ class Collector:
         self.explore_period = int(explore_period)
         self.offset = np.zeros(13, np.float32)
         self.timing: dict[str, float] = {"env": 0.0, "policy": 0.0}
+        # rl.curriculum: the learner's subtask probabilities, sent with each chunk request;
+        # None takes the subtasks in turn.
+        self.subtask_probs: list[float] | None = None
         torch.manual_seed(seed)
         self._start()
 
@@ -85,7 +88,7 @@ class Collector:
         return paperwrap.__file__
 
     def _start(self) -> None:
-        self.subtask, self.env, self.obs = self.envs.next_episode()
+        self.subtask, self.env, self.obs = self.envs.next_episode(self.subtask_probs)
         self.ep_return, self.ep_len = 0.0, 0
         self.ep_force: list[float] = []
         self._new_offset()
@@ -104,8 +107,11 @@ class Collector:
         """set_weights from one (state, ent_coef) object (Ray passes a shared ref's value)."""
         self.set_weights(*packed)
 
-    def collect(self, n_steps: int, random: bool) -> dict:
+    def collect(self, n_steps: int, random: bool, subtask_probs: list[float] | None = None) -> dict:
         """Transitions (o, a, r, o', terminated) of n_steps env steps, priorities, episodes.
+
+        Episodes that start in this chunk draw their subtask with ``subtask_probs`` (None: in
+        turn).
 
         With ``action_repeat`` k > 1 a transition spans k env steps (fewer at an episode's
         end); a decision still being held when the chunk ends goes out with the next chunk.
@@ -113,6 +119,7 @@ class Collector:
         termination the open windows go out as terminal; at a truncation the windows shorter
         than n are dropped, since bootstrapping them with gamma ** n would be wrong.
         """
+        self.subtask_probs = subtask_probs
         obs_b, act_b, rew_b, nobs_b, done_b, episodes = [], [], [], [], [], []
         for _ in range(n_steps):
             t0 = time.perf_counter()

@@ -23,6 +23,7 @@ __all__ = [
     "STAGE_PRIOR_WEIGHT",
     "STAGE_SMOOTHING",
     "STAGE_STEPS",
+    "CurriculumConfig",
     "ExplorationConfig",
     "PERConfig",
     "SACConfig",
@@ -164,6 +165,19 @@ class ExplorationConfig(_Strict):
     period: int = Field(default=0, ge=0)  # env steps between new offsets; 0: one per episode
 
 
+class CurriculumConfig(_Strict):
+    """How training episodes pick their subtask (rl.curriculum).
+
+    "cycle" takes the phase's subtasks in turn (every committed policy was trained so);
+    "failures" draws ``uniform_mix`` of the episodes uniformly and the rest in proportion to
+    each subtask's failure rate over its last ``window`` episodes.
+    """
+
+    sampling: Literal["cycle", "failures"] = "cycle"
+    window: int = Field(default=20, ge=1)
+    uniform_mix: float = Field(default=0.5, ge=0, le=1)
+
+
 class TrainConfig(_Strict):
     phase: Literal["FT", "CT1", "CT2"] = "FT"
     stage: Literal[1, 2, 3] = 1
@@ -190,6 +204,7 @@ class TrainConfig(_Strict):
     sac: SACConfig = SACConfig()
     per: PERConfig = PERConfig()
     explore: ExplorationConfig = ExplorationConfig()
+    curriculum: CurriculumConfig = CurriculumConfig()
 
     @model_validator(mode="after")
     def _repeat_fits_a_chunk(self) -> TrainConfig:

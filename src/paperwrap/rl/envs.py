@@ -87,7 +87,7 @@ class EnvSpec:
 
 
 class PhaseEnvs:
-    """One env per subtask of a phase, built lazily; episodes cycle through the subtasks."""
+    """One env per subtask of a phase, built lazily; episodes cycle through them or draw one."""
 
     def __init__(self, spec: EnvSpec, seed: int) -> None:
         self.spec = spec
@@ -102,9 +102,20 @@ class PhaseEnvs:
             self._envs[subtask] = self.spec.make(subtask)
         return self._envs[subtask]
 
-    def next_episode(self):
-        """(subtask, env, obs) of a new episode: subtasks in turn, a fresh seed each."""
-        subtask = self.subtasks[self.episode % len(self.subtasks)]
+    def next_episode(self, probabilities: list[float] | None = None):
+        """(subtask, env, obs) of a new episode, a fresh seed each.
+
+        Subtasks in turn, or drawn with ``probabilities`` (one per subtask, rl.curriculum).
+        """
+        if probabilities is None:
+            subtask = self.subtasks[self.episode % len(self.subtasks)]
+        else:
+            if len(probabilities) != len(self.subtasks):
+                raise ValueError(
+                    f"{len(probabilities)} subtask probabilities for {len(self.subtasks)} "
+                    f"subtasks ({', '.join(self.subtasks)})"
+                )
+            subtask = self.subtasks[int(self.rng.choice(len(self.subtasks), p=probabilities))]
         env = self.env(subtask)
         obs, _ = env.reset(seed=self.seed * 100_003 + self.episode)
         self.episode += 1

@@ -37,7 +37,8 @@ import torch
 
 from paperwrap.rl.actor import Collector, remote_collector
 from paperwrap.rl.config import SACConfig, TrainConfig
-from paperwrap.rl.envs import EnvSpec
+from paperwrap.rl.curriculum import SubtaskCurriculum
+from paperwrap.rl.envs import EnvSpec, phase_subtasks
 from paperwrap.rl.hashing import config_hashes
 from paperwrap.rl.per import PrioritizedReplay, beta_at
 from paperwrap.rl.policy_file import load_policy, save_policy
@@ -109,6 +110,12 @@ class Learner:
         self.restarts = 0
         self.recent: deque = deque(maxlen=20)
         self._ray_started = False
+        cur = cfg.curriculum
+        self.curriculum = (
+            SubtaskCurriculum(phase_subtasks(cfg.phase), cur.window, cur.uniform_mix)
+            if cur.sampling == "failures"
+            else None
+        )
         self._setup(resume)
 
     # ------------------------------------------------------------------ setup
@@ -150,6 +157,7 @@ class Learner:
             self.step, self.debt = state["step"], state["debt"]
             self.generation, self.restarts = state["generation"] + 1, state["restarts"]
             self._truncate_episodes(self.step)
+            self._replay_curriculum()
         else:
             if rd.exists() and (rd / "checkpoints").exists() and not resume:
                 raise FileExistsError(
@@ -229,6 +237,15 @@ class Learner:
             with torch.no_grad():
                 self.model.log_ent_coef.fill_(float(np.log(loaded.state["ent_coef"])))
 
+    def _replay_curriculum(self) -> None:
+        """Rebuild the subtask failure counts of a resumed run from its episodes.csv."""
+        path = self.run_dir / "episodes.csv"
+        if self.curriculum is None or not path.exists():
+            return
+        with path.open() as f:
+            for row in csv.DictReader(f):
+                self.curriculum.record(row["subtask"], row["outcome"])
+
     def _truncate_episodes(self, step: int) -> None:
         path = self.run_dir / "episodes.csv"
         if not path.exists():
@@ -288,7 +305,12 @@ class Learner:
         return int(ray.get(self.handles[i].pid.remote()))
 
     def _submit(self, i: int):
-        return self.handles[i].collect.remote(self.cfg.chunk_steps, not self._use_policy())
+        return self.handles[i].collect.remote(
+            self.cfg.chunk_steps, not self._use_policy(), self._subtask_probs()
+        )
+
+    def _subtask_probs(self) -> list[float] | None:
+        return None if self.curriculum is None else self.curriculum.probabilities()
 
     def _use_policy(self) -> bool:
         return self.step >= self.cfg.sac.learning_starts or self.cfg.init_from is not None
@@ -343,12 +365,11 @@ class Learner:
                     if weights_ref is not None and sent.get(i) is not weights_ref:
                         self.handles[i].set_weights_packed.remote(weights_ref)
                         sent[i] = weights_ref
-                    pending[
-                        self.handles[i].collect.remote(cfg.chunk_steps, not self._use_policy())
-                    ] = i
+                    pending[self._submit(i)] = i
                 else:
                     n = min(cfg.chunk_steps, cfg.steps - self.step)
-                    chunk, i = self.local.collect(n, not self._use_policy()), 0
+                    chunk = self.local.collect(n, not self._use_policy(), self._subtask_probs())
+                    i = 0
                 n = chunk["env_steps"]
                 if len(chunk["rew"]):
                     self.replay.add(
@@ -365,6 +386,8 @@ class Learner:
                     ep_writer.writerow({"step": self.step, "actor": i, **ep})
                     self.recent.append(ep)
                     self._log_episode(ep)
+                    if self.curriculum is not None:
+                        self.curriculum.record(ep["subtask"], ep["outcome"])
                 if chunk["episodes"]:
                     episodes_out.flush()
                 self._learn(len(chunk["rew"]))  # UTD counts stored transitions (decisions)
@@ -421,9 +444,7 @@ class Learner:
             self.handles[i] = self._new_actor(i)
             if self._use_policy():
                 self.handles[i].set_weights.remote(*self._weights())
-            pending[
-                self.handles[i].collect.remote(self.cfg.chunk_steps, not self._use_policy())
-            ] = i
+            pending[self._submit(i)] = i
             self.model.logger.record("actors/restarts", self.restarts)
             return None, i
 
@@ -460,6 +481,10 @@ class Learner:
         lg.record("replay/size", len(self.replay))
         lg.record("time/steps_per_s", (self.step - step0) / max(time.perf_counter() - t0, 1e-9))
         lg.record("train/ent_coef_now", self.model.ent_coef_value())
+        if self.curriculum is not None:
+            probs = self.curriculum.probabilities()
+            for sub, p in zip(self.curriculum.subtasks, probs, strict=True):
+                lg.record(f"curriculum/p_{sub}", p)
         lg.dump(self.step)
 
     def _stop_actors(self) -> None:
