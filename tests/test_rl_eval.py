@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 import torch
 from typer.testing import CliRunner
@@ -89,6 +90,9 @@ def test_eval_json_has_the_issue_shape(policies):
         assert set(out[name]["CT2"]) == KEYS and out[name]["CT2"]["runs"] == len(subtasks)
     full = json.loads((root / "eval" / "table_medium.json").read_text())
     assert set(full["_details"]["per_subtask"]["trained"]["CT2"]) == set(subtasks)
+    # the machine goes with the counts: outcomes near the tear limit differ across CPUs
+    m = full["_details"]["machine"]
+    assert m["cpu"] and m["numpy"] == np.__version__ and m["mujoco"]
 
 
 def test_eval_refuses_a_policy_trained_on_another_cell(policies, tmp_path):
@@ -215,6 +219,7 @@ def test_the_ablation_runs_only_the_phases_asked_for(tmp_path):
     assert set(res["missing"]) == {"il_rl/CT1", "rl_only/CT1", "position_only/CT1"}
     both = ablation_table(tmp_path, workers=1)
     assert {k.split("/")[1] for k in both["missing"]} == {"FT", "CT1"}
+    assert both["_details"]["machine"]["cpu"]
     with pytest.raises(ValueError, match="covers the phases FT, CT1"):
         ablation_table(tmp_path, phases=("CT2",), workers=1)
 

@@ -20,6 +20,7 @@ import functools
 import json
 import math
 import multiprocessing
+import platform
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -38,6 +39,7 @@ __all__ = [
     "best_fixed_action",
     "default_policy_dir",
     "evaluate_table",
+    "machine",
     "render_table",
     "wilson",
 ]
@@ -88,6 +90,39 @@ def _counts(outcomes: list[str]) -> dict[str, int]:
     for outcome, key in OUTCOME_KEYS.items():
         c[key] = sum(o == outcome for o in outcomes)
     return c
+
+
+def machine() -> dict[str, str]:
+    """The CPU and the numeric libraries a table was computed with.
+
+    On one machine a run is repeatable. Across machines the BLAS kernels numpy picks for the
+    CPU round differently (OPENBLAS_CORETYPE=Prescott moves a CT1 trajectory here), and a run
+    near the tear limit can change its outcome: the same policies and seeds gave CT1 49 / 66 of
+    80 on one machine and 48 / 67 on another (docs/rl.md). Stored so that tables from two
+    machines are not read as a change of policy.
+    """
+    import mujoco
+    import torch
+
+    try:
+        info = Path("/proc/cpuinfo").read_text()
+    except OSError:  # not Linux: the platform module's name only
+        info = ""
+    fields: dict[str, str] = {}
+    for line in info.splitlines():
+        key, _, value = line.partition(":")
+        fields.setdefault(key.strip(), value.strip())  # the first processor's
+    flags = set(fields.get("flags", "").split())
+    cpu = fields.get("model name") or platform.processor() or platform.machine()
+    isa = [f for f in ("avx2", "fma", "avx512f") if f in flags]
+    return {
+        "cpu": cpu,
+        "isa": " ".join(isa),
+        "platform": platform.platform(),
+        "numpy": np.__version__,
+        "torch": torch.__version__,
+        "mujoco": mujoco.__version__,
+    }
 
 
 # ---------------------------------------------------------------------- episodes (workers)
@@ -284,6 +319,7 @@ def evaluate_table(
     if paper != "medium":
         result["mean_f_idl"] = mean_f
     details["mean_f_idl"] = mean_f
+    details["machine"] = machine()
     result["_details"] = details
     return result
 
@@ -336,7 +372,13 @@ def ablation_table(
         grouped.setdefault(key, []).append(outcome)
     for (name, phase), outs in grouped.items():
         table[name][phase] = _counts(outs)
-    return {"paper": "medium", "nominal": nominal, "ablation": table, "missing": missing}
+    return {
+        "paper": "medium",
+        "nominal": nominal,
+        "ablation": table,
+        "missing": missing,
+        "_details": {"machine": machine()},
+    }
 
 
 def _cell(c: dict | None, key: str) -> str:
