@@ -73,7 +73,8 @@ def test_select_installs_the_snapshot_that_succeeds_most_on_validation_seeds(
         for k, v in _actor(rd / "snapshots/50/policy.pt").items()
     )
     assert installed["meta"]["selected"]["step"] == 50
-    assert json.loads((rd / "selection.json").read_text())["selected"] == 50
+    saved = json.loads((rd / "selection.json").read_text())
+    assert saved["selected"] == 50 and saved["machine"]["cpu"]
     # The learning curves mark the selected snapshot: at the last episode ended by step 50.
     from paperwrap.rl.plots import selected_episode
 

@@ -29,6 +29,7 @@ from paperwrap.rl.evaluate import (
     _counts,
     _run_jobs,
     _spec_items,
+    machine,
     trial_seed,
 )
 
@@ -58,7 +59,7 @@ def select_policy(
     """Evaluate every snapshot of ``run_dir`` on the validation seeds and install the best.
 
     Returns (and writes to ``selection.json``) ``{"phase", "paper", "seeds", "runs",
-    "snapshots": {step: counts}, "selected": step}``.
+    "snapshots": {step: counts}, "selected": step, "machine"}``.
     """
     run_dir = Path(run_dir)
     cands = snapshots(run_dir)
@@ -92,6 +93,7 @@ def select_policy(
         "runs": runs,
         "snapshots": {str(s): c for s, c in counts.items()},
         "selected": best,
+        "machine": machine(),  # counts near the tear limit differ across CPUs (docs/rl.md)
     }
     state = torch.load(cands[best], map_location="cpu", weights_only=False)
     state["meta"]["selected"] = {
