@@ -90,6 +90,26 @@ def test_eval_json_has_the_issue_shape(policies):
         assert set(out[name]["CT2"]) == KEYS and out[name]["CT2"]["runs"] == len(subtasks)
     full = json.loads((root / "eval" / "table_medium.json").read_text())
     assert set(full["_details"]["per_subtask"]["trained"]["CT2"]) == set(subtasks)
+    # mean target force per subtask, whose mean (equal runs each) is the phase's
+    per_f = full["_details"]["mean_f_idl_per_subtask"]
+    per_measured = full["_details"]["mean_f_measured_per_subtask"]
+    for name in ("initial", "trained", "best_fixed"):
+        assert set(per_f[name]["CT2"]) == set(per_measured[name]["CT2"]) == set(subtasks)
+        assert np.mean(list(per_f[name]["CT2"].values())) == pytest.approx(
+            full["_details"]["mean_f_idl"][name]["CT2"]
+        )
+        # CT2 has no force target, but the pinched sheet pulls on the wrist
+        assert all(f == 0.0 for f in per_f[name]["CT2"].values())
+        assert all(f > 0.0 for f in per_measured[name]["CT2"].values())
+    from rich.console import Console
+
+    from paperwrap.rl.evaluate import render_table
+
+    console = Console(width=200, record=True)
+    console.print(render_table(full))
+    text = console.export_text()
+    measured = full["_details"]["mean_f_measured"]["trained"]["CT2"]
+    assert "mean ‖f_idl‖ / measured N" in text and f"– / {measured:.2f}" in text
     # the machine goes with the counts: outcomes near the tear limit differ across CPUs
     m = full["_details"]["machine"]
     assert m["cpu"] and m["numpy"] == np.__version__ and m["mujoco"]
@@ -181,7 +201,7 @@ def test_validation_seeds_are_apart_from_evaluation_and_training(policies, monke
 
         def fake_run(jobs, _workers, jobs_seen=jobs_seen):
             jobs_seen.extend(jobs)
-            return [("success", 0.0)] * len(jobs)
+            return [("success", 0.0, 0.0)] * len(jobs)
 
         monkeypatch.setattr(ev, "_run_jobs", fake_run)
         res = evaluate_table(

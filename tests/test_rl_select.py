@@ -41,7 +41,7 @@ def _fake(monkeypatch, outcome_of_step):
 
     def fake_run(jobs, _workers):
         seeds.extend(seed for _, _, seed, _ in jobs)
-        return [(outcome_of_step(int(p.split("/")[-2])), 0.0) for _, _, _, p in jobs]
+        return [(outcome_of_step(int(p.split("/")[-2])), 0.0, 0.0) for _, _, _, p in jobs]
 
     monkeypatch.setattr(sel, "_run_jobs", fake_run)
     return seeds

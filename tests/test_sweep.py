@@ -54,6 +54,7 @@ def test_premise_band_needs_all_three_parts():
     ]
     (b,) = premise_bands(good)
     assert b.band and b.best_f_r == 6.25 and b.best_success == 0.8
+    assert (b.f_low, b.f_high) == (6.25, 6.25)  # the success window
     # The smallest force succeeding (the FT finding) breaks the premise.
     (b,) = premise_bands([_row(0.0, success=1.0), *good[1:]])
     assert not b.low_fails and not b.band
@@ -70,3 +71,21 @@ def test_premise_band_needs_all_three_parts():
 def test_force_gain_out_of_range_is_refused():
     with pytest.raises(ValueError, match=r"force gain 2\.0"):
         run_sweep(["FT-1"], ["medium"], 2, 1, [0.0], force_gains=[2.0], workers=1, progress=False)
+
+
+def test_success_window_spans_the_rows_that_mostly_succeed():
+    from paperwrap.experiments.sweep import premise_bands
+
+    # a thick end flap: no crease without a pull, success from 9.4 N on, a tear at the top
+    rows = [
+        _row(0.0, no_crease=1.0),
+        _row(3.125, success=0.33, no_crease=0.67),
+        _row(9.375, success=1.0),
+        _row(12.5, success=0.67, no_crease=0.33),
+        _row(18.75, success=0.5, tear=0.5),  # a half is not "mostly"
+        _row(25.0, tear=1.0),
+    ]
+    (b,) = premise_bands(rows)
+    assert (b.f_low, b.f_high) == (9.375, 12.5)
+    (b,) = premise_bands([_row(0.0, tear=1.0), _row(6.25, success=0.5), _row(12.5, tear=1.0)])
+    assert b.f_low is None and b.f_high is None

@@ -258,6 +258,7 @@ def sweep(
     for col in ("subtask", "paper", "kf", "low fails", "high damages", "middle succeeds"):
         bands.add_column(col)
     bands.add_column("best f_r (success)")
+    bands.add_column("success window f_r")
     for b in premise_bands(rows):
         bands.add_row(
             b.subtask,
@@ -265,6 +266,7 @@ def sweep(
             f"{b.kf:+.1f}",
             *("yes" if x else "no" for x in (b.low_fails, b.high_damages, b.middle_succeeds)),
             f"{b.best_f_r:.1f} ({b.best_success:.0%})",
+            "none" if b.f_low is None else f"{b.f_low:.1f}–{b.f_high:.1f} N",
         )
     console.print(bands)
     typer.echo(f"plot: {plot}")

@@ -10,7 +10,8 @@ The force gain Kp_f is a second fixed axis (`force_gains`, normalised, rows carr
 `kp_force`): it sets how fast the force loop drives the tool, and so how hard a press meets the
 face. `premise_bands` reads the seed's premise off the rows: the smallest f_r mostly fails
 without a tear, the largest mostly tears or wrinkles (or hits the force limit), and some f_r in
-between mostly succeeds.
+between mostly succeeds; and each series' success window, the f_r range that mostly succeeds,
+which is how the force a paper needs is compared across papers.
 """
 
 from __future__ import annotations
@@ -194,6 +195,11 @@ class PremiseBand:
     middle_succeeds: bool  # some f_r strictly between: mostly success
     best_f_r: float  # the f_r with the most successes
     best_success: float
+    # The success window: the smallest and the largest f_r that mostly (> ½) succeed, None
+    # where none does. Its low end is the force the paper needs (a thick end flap creases
+    # only under a pull), its high end the force it takes.
+    f_low: float | None = None
+    f_high: float | None = None
 
     @property
     def band(self) -> bool:
@@ -213,6 +219,7 @@ def premise_bands(rows: list[SweepRow]) -> list[PremiseBand]:
             continue
         low, high, middle = sel[0], sel[-1], sel[1:-1]
         best = max(sel, key=lambda r: r.success)
+        window = [r.f_r for r in sel if r.success > 0.5]
         out.append(
             PremiseBand(
                 subtask=subtask,
@@ -225,6 +232,8 @@ def premise_bands(rows: list[SweepRow]) -> list[PremiseBand]:
                 middle_succeeds=any(r.success > 0.5 for r in middle),
                 best_f_r=best.f_r,
                 best_success=best.success,
+                f_low=min(window) if window else None,
+                f_high=max(window) if window else None,
             )
         )
     return out

@@ -136,8 +136,13 @@ def _policy(path: str):
 _ENVS: dict = {}
 
 
-def _episode(job: tuple) -> tuple[str, float]:
-    """(outcome, mean ‖f_idl‖) of one deterministic episode."""
+def _episode(job: tuple) -> tuple[str, float, float]:
+    """(outcome, mean ‖f_idl‖, mean measured ‖f‖) of one deterministic episode.
+
+    The measured force is the wrist reading's norm (frame-free). It differs from the target
+    where the position loop does the pulling: the stiff thick sheet pushes back at ≈ 17 N on
+    the end flap while the target stays near 2 N.
+    """
     spec_items, subtask, seed, actor = job
     spec = EnvSpec(**dict(spec_items))
     key = (repr(spec), subtask)
@@ -147,22 +152,23 @@ def _episode(job: tuple) -> tuple[str, float]:
     obs, _ = env.reset(seed=seed)
     pol = _policy(actor) if isinstance(actor, str) else None
     const = None if pol else np.asarray(actor, np.float32)
-    forces = []
+    forces, measured = [], []
     t = 0
     while True:
         a = pol.act_at(t, obs) if pol else const  # held for the policy's action_repeat
         obs, _, term, trunc, info = env.step(a)
         t += 1
         forces.append(float(np.linalg.norm(info["f_idl"])))
+        measured.append(float(np.linalg.norm(info["f_c"])))
         if term or trunc:
-            return info["outcome"], float(np.mean(forces))
+            return info["outcome"], float(np.mean(forces)), float(np.mean(measured))
 
 
 def _spec_items(spec: EnvSpec) -> tuple:
     return tuple((k, v if not isinstance(v, dict) else dict(v)) for k, v in spec.__dict__.items())
 
 
-def _run_jobs(jobs: list[tuple], workers: int) -> list[tuple[str, float]]:
+def _run_jobs(jobs: list[tuple], workers: int) -> list[tuple[str, float, float]]:
     from tqdm import tqdm
 
     if workers <= 1:
@@ -304,21 +310,35 @@ def evaluate_table(
                     keys.append((name, phase, sub))
     results = _run_jobs(jobs, workers)
     grouped: dict = {}
-    for (name, phase, sub), (outcome, f) in zip(keys, results, strict=True):
-        grouped.setdefault((name, phase), []).append((sub, outcome, f))
+    for (name, phase, sub), (outcome, f, fm) in zip(keys, results, strict=True):
+        grouped.setdefault((name, phase), []).append((sub, outcome, f, fm))
     mean_f: dict = {}
+    mean_fm: dict = {}
+    # Per subtask too: one phase policy serves subtasks that need different forces (the thick
+    # paper's short end flap creases only under a pull), which a phase mean averages away.
+    mean_f_sub: dict = {}
+    mean_fm_sub: dict = {}
     for (name, phase), rows in grouped.items():
-        settings[name][phase] = _counts([o for _, o, _ in rows])
+        settings[name][phase] = _counts([r[1] for r in rows])
         per = details["per_subtask"].setdefault(name, {}).setdefault(phase, {})
-        for sub in dict.fromkeys(s for s, _, _ in rows):
-            per[sub] = _counts([o for s, o, _ in rows if s == sub])
-        mean_f.setdefault(name, {})[phase] = float(np.mean([f for _, _, f in rows]))
+        per_f = mean_f_sub.setdefault(name, {}).setdefault(phase, {})
+        per_fm = mean_fm_sub.setdefault(name, {}).setdefault(phase, {})
+        for sub in dict.fromkeys(r[0] for r in rows):
+            mine = [r for r in rows if r[0] == sub]
+            per[sub] = _counts([r[1] for r in mine])
+            per_f[sub] = float(np.mean([r[2] for r in mine]))
+            per_fm[sub] = float(np.mean([r[3] for r in mine]))
+        mean_f.setdefault(name, {})[phase] = float(np.mean([r[2] for r in rows]))
+        mean_fm.setdefault(name, {})[phase] = float(np.mean([r[3] for r in rows]))
     result = {"paper": paper, "nominal": nominal, **settings}
     if validation:
         result["seeds"] = "validation"
     if paper != "medium":
         result["mean_f_idl"] = mean_f
     details["mean_f_idl"] = mean_f
+    details["mean_f_idl_per_subtask"] = mean_f_sub
+    details["mean_f_measured"] = mean_fm
+    details["mean_f_measured_per_subtask"] = mean_fm_sub
     details["machine"] = machine()
     result["_details"] = details
     return result
@@ -368,7 +388,7 @@ def ablation_table(
     results = _run_jobs(jobs, workers)
     table: dict = {name: {} for name in variants}
     grouped: dict = {}
-    for key, (outcome, _) in zip(keys, results, strict=True):
+    for key, (outcome, *_) in zip(keys, results, strict=True):
         grouped.setdefault(key, []).append(outcome)
     for (name, phase), outs in grouped.items():
         table[name][phase] = _counts(outs)
@@ -417,15 +437,23 @@ def render_table(result: dict):
         "wrinkles",
         "no crease",
         "not reached",
+        "mean ‖f_idl‖ / measured N",
         "seed success (trained)",
     ):
         t.add_column(col)
+    mean_f = result.get("_details", {}).get("mean_f_idl", {})
+    mean_fm = result.get("_details", {}).get("mean_f_measured", {})
     phases = list(result["trained"])
     for phase in phases:
         for name in ("initial", "trained", "best_fixed"):
             c = result[name].get(phase)
             if not c:
                 continue
+            f = mean_f.get(name, {}).get(phase)
+            fm = mean_fm.get(name, {}).get(phase)
+            force = "–" if f is None or phase == "CT2" else f"{f:.2f}"  # CT2: no force axis
+            if fm is not None:
+                force += f" / {fm:.2f}"
             t.add_row(
                 phase,
                 name,
@@ -434,6 +462,7 @@ def render_table(result: dict):
                 str(c["wrinkles"]),
                 str(c["no_crease"]),
                 str(c["not_reached"]),
+                force,
                 f"{SEED_TABLE_I[phase]:.2f}" if name == "trained" else "",
             )
     return t

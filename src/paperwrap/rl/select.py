@@ -80,7 +80,7 @@ def select_policy(
                     (_spec_items(spec), sub, trial_seed(VALIDATION_SEED0, si, r), str(path))
                 )
                 keys.append(step)
-    outcomes = [o for o, _ in _run_jobs(jobs, workers)]
+    outcomes = [o for o, *_ in _run_jobs(jobs, workers)]
     counts = {
         step: _counts([o for k, o in zip(keys, outcomes, strict=True) if k == step])
         for step in cands
