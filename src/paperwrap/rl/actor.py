@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from paperwrap.rl.envs import EnvSpec, PhaseEnvs
+from paperwrap.rl.force_map import ForceMap
 from paperwrap.rl.per import PERSamples
 from paperwrap.rl.sac import td_errors
 
@@ -51,6 +52,9 @@ class Collector:
         torch.set_num_threads(1)  # one core per actor: the learner and the other actors keep theirs
         self.seed = seed
         self.envs = PhaseEnvs(spec, seed)
+        # SAC, the replay and the priorities work in the policy's units; the env gets its own.
+        self.force_map = ForceMap(spec.force_map)
+        self.fixed = self.force_map.fixed_to_policy(spec.fixed_actions)
         self.policy = make_policy(net_arch)
         self.policy.set_training_mode(False)
         # rl.config.TrainConfig.action_repeat: one decision holds for `action_repeat` env steps
@@ -135,11 +139,13 @@ class Collector:
                     if period and self.ep_len - self._offset_step >= period:
                         self._new_offset()
                     a = a + self.offset
-                applied = self.env.actions.apply_mask(np.clip(a, -1.0, 1.0)).astype(np.float32)
+                applied = np.clip(a, -1.0, 1.0).astype(np.float32)
+                for k, v in self.fixed.items():
+                    applied[k] = v
                 self._held = {"obs": self.obs, "act": applied, "rew": 0.0, "disc": 1.0, "n": 0}
             held = self._held
             t1 = time.perf_counter()
-            nobs, r, term, trunc, info = self.env.step(held["act"])
+            nobs, r, term, trunc, info = self.env.step(self.force_map.to_env(held["act"]))
             self.timing["policy"] += t1 - t0
             self.timing["env"] += time.perf_counter() - t1
             held["rew"] += held["disc"] * r
@@ -187,7 +193,7 @@ class Collector:
                 indexes=np.zeros(n_out, np.int64),
             )
             out["priorities"] = td_errors(
-                self.policy, self.ent_coef, self.decision_gamma, batch, self.env.actions.fixed
+                self.policy, self.ent_coef, self.decision_gamma, batch, self.fixed
             ).numpy()
         self.timing["priorities"] = self.timing.get("priorities", 0.0) + time.perf_counter() - t2
         return out

@@ -13,6 +13,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from paperwrap.envs.actions import ACTION_DIM, F_R_INDEX
+from paperwrap.rl.force_map import ForceMapName
 
 __all__ = [
     "KIND_OF_PHASE",
@@ -201,6 +202,10 @@ class TrainConfig(_Strict):
     checkpoint_every: int = Field(default=5_000, ge=1)
     init_from: str | None = None  # policy or checkpoint of the previous stage
     position_only: bool = False  # keep the stage-1 force constants (the ablation)
+    # How the policy's f_r output maps onto the env's (rl.force_map): "linear" (the env's own
+    # scale, every committed policy) or "quadratic" (f_r = f_max ((u + 1) / 2)², room for the
+    # sub-newton presses the top edge needs).
+    force_map: ForceMapName = "linear"
     sac: SACConfig = SACConfig()
     per: PERConfig = PERConfig()
     explore: ExplorationConfig = ExplorationConfig()

@@ -66,8 +66,11 @@ class EnvSpec:
     paper: str = "medium"
     with_paper: bool = True
     nominal: str = "scripted"
-    fixed_actions: dict = field(default_factory=dict)
+    fixed_actions: dict = field(default_factory=dict)  # environment units
     env_overrides: dict = field(default_factory=dict)
+    # rl.force_map: the collector maps the policy's f_r onto the env's; make() builds the env,
+    # which always takes its own units.
+    force_map: str = "linear"
 
     def env_config(self) -> dict:
         return {**self.env_overrides, "fixed_actions": dict(self.fixed_actions)}

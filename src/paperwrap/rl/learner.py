@@ -35,10 +35,12 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from paperwrap.envs.actions import F_R_INDEX
 from paperwrap.rl.actor import Collector, remote_collector
 from paperwrap.rl.config import SACConfig, TrainConfig
 from paperwrap.rl.curriculum import SubtaskCurriculum
 from paperwrap.rl.envs import EnvSpec, phase_subtasks
+from paperwrap.rl.force_map import ForceMap
 from paperwrap.rl.hashing import config_hashes
 from paperwrap.rl.per import PrioritizedReplay, beta_at
 from paperwrap.rl.policy_file import load_policy, save_policy
@@ -102,7 +104,9 @@ class Learner:
             nominal=cfg.nominal,
             fixed_actions=cfg.fixed_actions(),
             env_overrides=self.env_overrides,
+            force_map=cfg.force_map,
         )
+        self.force_map = ForceMap(cfg.force_map)
         self.hashes = config_hashes(cfg.paper, cfg.nominal, self.env_overrides)
         self.step = 0
         self.debt = 0.0
@@ -166,7 +170,7 @@ class Learner:
             self.model = self._new_model()
             if self.cfg.init_from:
                 self._warm_start(Path(self.cfg.init_from))
-        self.model.fixed_dims = dict(self.spec.fixed_actions)
+        self.model.fixed_dims = self.force_map.fixed_to_policy(self.spec.fixed_actions)
         self.model.smooth_weights = (self.cfg.sac.smooth_temporal, self.cfg.sac.smooth_spatial)
         self.model.smooth_sigma = self.cfg.sac.smooth_sigma
         if self.cfg.init_from and self.cfg.sac.prior_weight > 0:
@@ -211,7 +215,7 @@ class Learner:
         loaded = load_policy(_policy_file(path))
         prior = copy.deepcopy(self.model.policy.actor)
         prior.load_state_dict(loaded.state["actor"])
-        pin_fixed_dims(prior, loaded.meta.get("fixed_actions", {}))
+        pin_fixed_dims(prior, self.force_map.fixed_to_policy(loaded.meta.get("fixed_actions", {})))
         prior.requires_grad_(False)
         prior.set_training_mode(False)
         return prior
@@ -224,12 +228,24 @@ class Learner:
                 f"--init-from {path} has networks {loaded.meta['net_arch']}, this run "
                 f"{self.cfg.sac.net_arch}: use the same sac.net_arch"
             )
+        theirs = loaded.meta.get("train", {}).get("force_map", "linear")
+        if theirs != self.cfg.force_map and F_R_INDEX not in {
+            int(k) for k in loaded.meta.get("fixed_actions", {})
+        }:
+            # A learned f_r output means another force under another map; a fixed one (stage
+            # 1) is pinned below in this run's units, so any map may start from it.
+            raise ValueError(
+                f"--init-from {path} learned f_r with force_map '{theirs}', this run uses "
+                f"'{self.cfg.force_map}': use the same force_map as the run it starts from"
+            )
         p = self.model.policy
         p.actor.load_state_dict(loaded.state["actor"])
         p.critic.load_state_dict(loaded.state["critic"])
         p.critic_target.load_state_dict(loaded.state["critic"])
         # Begin where the previous stage is evaluated: its fixed dims at their constants.
-        pin_fixed_dims(p.actor, loaded.meta.get("fixed_actions", {}))
+        pin_fixed_dims(
+            p.actor, self.force_map.fixed_to_policy(loaded.meta.get("fixed_actions", {}))
+        )
         # And with its temperature: SB3 would start α at 1.0, and with per-step rewards of about
         # 1 that much entropy pulls a warm-started policy apart (FT stage 2 held α ≈ 1 for its
         # first 10k steps and lost the stage-1 policy's successes; stage 3 ended above it).

@@ -51,9 +51,14 @@ class LoadedPolicy:
         return self._held
 
     def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        """The environment's action (rl.force_map applied; fixed dims in env units)."""
+        from paperwrap.rl.force_map import ForceMap
+
         with torch.no_grad():
             a, _ = self.policy.predict(obs, deterministic=deterministic)
-        a = np.clip(a, -1.0, 1.0)
+        a = ForceMap(self.meta.get("train", {}).get("force_map", "linear")).to_env(
+            np.clip(a, -1.0, 1.0)
+        )
         for k, v in self.meta.get("fixed_actions", {}).items():
             a[int(k)] = v
         return a.astype(np.float32)
