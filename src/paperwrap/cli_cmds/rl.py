@@ -39,6 +39,9 @@ def train(
         "previous stage's run beside --out",
     ),
     position_only: bool = typer.Option(False, help="keep the force dims at the stage-1 constants"),
+    subtasks: str | None = typer.Option(
+        None, help="comma-separated subtasks of the phase to train on (default: all of them)"
+    ),
     checkpoint_every: int | None = typer.Option(None, min=1, help="env steps between checkpoints"),
     config: Path | None = typer.Option(None, help="JSON with TrainConfig overrides (sac, per, …)"),
     root: Path = typer.Option(Path("runs/rl"), help="folder of the runs"),
@@ -65,6 +68,8 @@ def train(
     data.update(seed=seed, actors=actors, nominal=nominal, position_only=position_only)
     if steps is not None:
         data["steps"] = steps
+    if subtasks is not None:
+        data["subtasks"] = [s.strip() for s in subtasks.split(",") if s.strip()]
     if checkpoint_every is not None:
         data["checkpoint_every"] = checkpoint_every
     run_dir = out or root / _run_name(phase, stage, base.paper, position_only, nominal)
@@ -77,7 +82,10 @@ def train(
             )
         init_from = str(prev / "policy.pt")
     data["init_from"] = None if init_from in (None, "none") else init_from
-    cfg = TrainConfig(**data)
+    try:
+        cfg = TrainConfig(**data)
+    except ValueError as exc:  # pydantic's ValidationError is one: a bad key or value
+        raise typer.BadParameter(str(exc)) from None
     try:
         summary = run_train(cfg, run_dir, resume=resume, progress=progress, ray_address=ray_address)
     except (FileExistsError, FileNotFoundError, ValueError, RuntimeError) as exc:

@@ -206,10 +206,28 @@ class TrainConfig(_Strict):
     # scale, every committed policy) or "quadratic" (f_r = f_max ((u + 1) / 2)², room for the
     # sub-newton presses the top edge needs).
     force_map: ForceMapName = "linear"
+    # Train on these of the phase's subtasks only (None: all of them, the recommended cut). The
+    # seed trained one policy per subtask; a subset gives a subtask group its own policy.
+    subtasks: list[str] | None = None
     sac: SACConfig = SACConfig()
     per: PERConfig = PERConfig()
     explore: ExplorationConfig = ExplorationConfig()
     curriculum: CurriculumConfig = CurriculumConfig()
+
+    @model_validator(mode="after")
+    def _subtasks_of_the_phase(self) -> TrainConfig:
+        if self.subtasks is None:
+            return self
+        from paperwrap.rl.envs import phase_subtasks
+
+        ours = phase_subtasks(self.phase)
+        wrong = [s for s in self.subtasks if s not in ours]
+        if wrong or not self.subtasks or len(set(self.subtasks)) != len(self.subtasks):
+            raise ValueError(
+                f"subtasks {self.subtasks} must be distinct subtasks of {self.phase} "
+                f"({', '.join(ours)}); not of it: {', '.join(wrong) or 'none'}"
+            )
+        return self
 
     @model_validator(mode="after")
     def _repeat_fits_a_chunk(self) -> TrainConfig:

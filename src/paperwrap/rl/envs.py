@@ -71,6 +71,10 @@ class EnvSpec:
     # rl.force_map: the collector maps the policy's f_r onto the env's; make() builds the env,
     # which always takes its own units.
     force_map: str = "linear"
+    subtasks: tuple[str, ...] | None = None  # TrainConfig.subtasks (None: the phase's all)
+
+    def subtask_list(self) -> list[str]:
+        return list(self.subtasks) if self.subtasks else phase_subtasks(self.phase)
 
     def env_config(self) -> dict:
         return {**self.env_overrides, "fixed_actions": dict(self.fixed_actions)}
@@ -94,7 +98,7 @@ class PhaseEnvs:
 
     def __init__(self, spec: EnvSpec, seed: int) -> None:
         self.spec = spec
-        self.subtasks = phase_subtasks(spec.phase)
+        self.subtasks = spec.subtask_list()
         self._envs: dict[str, object] = {}
         self.rng = np.random.default_rng(seed)
         self.episode = 0

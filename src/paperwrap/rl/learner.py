@@ -39,7 +39,7 @@ from paperwrap.envs.actions import F_R_INDEX
 from paperwrap.rl.actor import Collector, remote_collector
 from paperwrap.rl.config import SACConfig, TrainConfig
 from paperwrap.rl.curriculum import SubtaskCurriculum
-from paperwrap.rl.envs import EnvSpec, phase_subtasks
+from paperwrap.rl.envs import EnvSpec
 from paperwrap.rl.force_map import ForceMap
 from paperwrap.rl.hashing import config_hashes
 from paperwrap.rl.per import PrioritizedReplay, beta_at
@@ -105,6 +105,7 @@ class Learner:
             fixed_actions=cfg.fixed_actions(),
             env_overrides=self.env_overrides,
             force_map=cfg.force_map,
+            subtasks=tuple(cfg.subtasks) if cfg.subtasks else None,
         )
         self.force_map = ForceMap(cfg.force_map)
         self.hashes = config_hashes(cfg.paper, cfg.nominal, self.env_overrides)
@@ -116,7 +117,7 @@ class Learner:
         self._ray_started = False
         cur = cfg.curriculum
         self.curriculum = (
-            SubtaskCurriculum(phase_subtasks(cfg.phase), cur.window, cur.uniform_mix)
+            SubtaskCurriculum(self.spec.subtask_list(), cur.window, cur.uniform_mix)
             if cur.sampling == "failures"
             else None
         )

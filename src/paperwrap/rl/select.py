@@ -72,9 +72,14 @@ def select_policy(
         meta = _checked(path, allow_mismatch)  # the last one's phase, paper, nominal stay
     phase, paper = meta["phase"], meta["paper"]
     spec = EnvSpec(phase=phase, paper=paper, with_paper=True, nominal=meta["nominal"])
+    # A run trained on some of the phase's subtasks is scored on those, with the seeds the
+    # full evaluation gives them (a subtask's seeds follow its place in the phase).
+    trained_on = meta.get("train", {}).get("subtasks") or phase_subtasks(phase)
     jobs, keys = [], []
     for step, path in cands.items():
         for si, sub in enumerate(phase_subtasks(phase)):
+            if sub not in trained_on:
+                continue
             for r in range(runs):
                 jobs.append(
                     (_spec_items(spec), sub, trial_seed(VALIDATION_SEED0, si, r), str(path))
@@ -91,6 +96,7 @@ def select_policy(
         "paper": paper,
         "seeds": "validation",
         "runs": runs,
+        "subtasks": list(trained_on),
         "snapshots": {str(s): c for s, c in counts.items()},
         "selected": best,
         "machine": machine(),  # counts near the tear limit differ across CPUs (docs/rl.md)

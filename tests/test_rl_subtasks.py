@@ -1,0 +1,73 @@
+"""TrainConfig.subtasks: a policy for some of a phase's subtasks, trained and selected on them."""
+
+import pytest
+from typer.testing import CliRunner
+
+import paperwrap.rl.select as sel
+from paperwrap.cli import app
+from paperwrap.rl.config import TrainConfig
+from paperwrap.rl.envs import EnvSpec, PhaseEnvs, phase_subtasks
+from paperwrap.rl.evaluate import VALIDATION_SEED0, trial_seed
+from paperwrap.rl.learner import train
+from paperwrap.rl.policy_file import load_policy
+
+SMALL = {"learning_starts": 20, "batch_size": 16, "net_arch": [16, 16]}
+
+
+def test_subtasks_must_be_distinct_subtasks_of_the_phase():
+    assert TrainConfig(phase="CT1", subtasks=["CT1-2", "CT1-4"]).subtasks == ["CT1-2", "CT1-4"]
+    for bad in (["FT-1"], ["CT1-9"], ["CT1-2", "CT1-2"], []):
+        with pytest.raises(ValueError, match="distinct subtasks of CT1"):
+            TrainConfig(phase="CT1", subtasks=bad)
+
+
+def test_the_cli_refuses_a_subtask_of_another_phase_with_a_clear_error(tmp_path):
+    res = CliRunner().invoke(
+        app, ["rl", "train", "--phase", "CT2", "--subtasks", "FT-1", "--out", str(tmp_path / "r")]
+    )
+    assert res.exit_code == 2 and "distinct subtasks of CT2" in res.output
+    assert not (tmp_path / "r").exists()  # refused before anything was written
+
+
+def test_episodes_cycle_through_the_subset_only():
+    spec = EnvSpec(phase="CT2", with_paper=False, subtasks=("CT2-2", "CT2-4"))
+    envs = PhaseEnvs(spec, seed=0)
+    try:
+        assert [envs.next_episode()[0] for _ in range(4)] == ["CT2-2", "CT2-4"] * 2
+    finally:
+        envs.close()
+
+
+@pytest.fixture(scope="module")
+def subset_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("subset")
+    base = dict(phase="CT2", sac=SMALL, nominal="scripted", subtasks=["CT2-3"])
+    train(
+        TrainConfig(stage=1, steps=40, checkpoint_every=1000, **base), root / "s1", progress=False
+    )
+    train(
+        TrainConfig(stage=2, steps=60, checkpoint_every=30, init_from=str(root / "s1"), **base),
+        root / "s2",
+        progress=False,
+    )
+    return root / "s2"
+
+
+def test_training_and_selection_stay_on_the_subset_with_the_phases_seeds(subset_run, monkeypatch):
+    import csv
+
+    with (subset_run / "episodes.csv").open() as fh:
+        assert {r["subtask"] for r in csv.DictReader(fh)} == {"CT2-3"}
+    assert load_policy(subset_run / "policy.pt").meta["train"]["subtasks"] == ["CT2-3"]
+    seen = []
+
+    def fake_run(jobs, _workers):
+        seen.extend((sub, seed) for _, sub, seed, _ in jobs)
+        return [("success", 0.0, 0.0)] * len(jobs)
+
+    monkeypatch.setattr(sel, "_run_jobs", fake_run)
+    result = sel.select_policy(subset_run, runs=2, workers=1)
+    assert result["subtasks"] == ["CT2-3"]
+    index = phase_subtasks("CT2").index("CT2-3")  # the seeds the full evaluation gives CT2-3
+    expected = {("CT2-3", trial_seed(VALIDATION_SEED0, index, r)) for r in range(2)}
+    assert set(seen) == expected and len(seen) == 2 * len(result["snapshots"])
