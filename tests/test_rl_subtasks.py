@@ -71,3 +71,48 @@ def test_training_and_selection_stay_on_the_subset_with_the_phases_seeds(subset_
     index = phase_subtasks("CT2").index("CT2-3")  # the seeds the full evaluation gives CT2-3
     expected = {("CT2-3", trial_seed(VALIDATION_SEED0, index, r)) for r in range(2)}
     assert set(seen) == expected and len(seen) == 2 * len(result["snapshots"])
+
+
+def _sweep(path):
+    import json
+
+    row = dict(subtask="CT2-1", paper="medium", f_r=0.0, offset_mm=0.0, runs=1, wrinkle=0.0)
+    rows = [
+        {**row, "kp_scale": k, "success": 1.0, "tear": 0.0, "no_crease": 0.0, "not_reached": 0.0}
+        for k in (0.25, 0.75)
+    ]
+    path.write_text(json.dumps({"f_max": 25.0, "rows": rows}))
+    return path
+
+
+def test_a_subtask_policy_beside_the_phases_serves_its_subtasks_in_the_table(
+    subset_run, monkeypatch
+):
+    import shutil
+
+    import paperwrap.rl.evaluate as ev
+
+    pdir = subset_run.parent / "pdir"
+    base = dict(phase="CT2", sac=SMALL, nominal="scripted", checkpoint_every=1000)
+    train(TrainConfig(stage=1, steps=40, **base), pdir / "CT2-stage1", progress=False)
+    init = str(pdir / "CT2-stage1")
+    train(
+        TrainConfig(stage=2, steps=40, init_from=init, **base), pdir / "CT2-stage2", progress=False
+    )
+    shutil.copytree(subset_run, pdir / "CT2-stage2+three")  # trained on CT2-3 only
+    seen = []
+
+    def fake_run(jobs, _workers):
+        seen.extend((sub, actor) for _, sub, _, actor in jobs)
+        return [("success", 0.0, 0.0)] * len(jobs)
+
+    monkeypatch.setattr(ev, "_run_jobs", fake_run)
+    res = ev.evaluate_table(pdir, phases=["CT2"], runs=1, sweep_json=_sweep(pdir / "s.json"))
+    trained = {sub: a for sub, a in seen if isinstance(a, str) and "stage2" in a}
+    assert trained["CT2-3"].endswith("CT2-stage2+three/policy.pt")
+    assert all(trained[s].endswith("CT2-stage2/policy.pt") for s in ("CT2-1", "CT2-2", "CT2-4"))
+    assert res["_details"]["trained_by_subtask"]["CT2"] == {"CT2-3": trained["CT2-3"]}
+    # a policy for every subtask lying beside the phase's is refused, not silently used
+    shutil.copytree(pdir / "CT2-stage2", pdir / "CT2-stage2+all")
+    with pytest.raises(ev.TableArgumentError, match="trained on every subtask"):
+        ev.evaluate_table(pdir, phases=["CT2"], runs=1, sweep_json=pdir / "s.json")

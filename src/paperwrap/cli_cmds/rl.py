@@ -232,5 +232,9 @@ def evaluate(
     name = "ablation" if ablation else f"table_{paper}"
     (out / f"{name}.json").write_text(json.dumps(result, indent=2))
     Console().print(render_table(result))
+    for phase, by in result.get("_details", {}).get("trained_by_subtask", {}).items():
+        for path in dict.fromkeys(by.values()):  # subtask policies (rl train --subtasks)
+            subs = ", ".join(s for s, p in by.items() if p == path)
+            typer.echo(f"trained {phase}: {subs} by {path}, the other subtasks by the phase's")
     if json_out:  # the shape; per-subtask counts and sweep rows are in the file
         print(json.dumps({k: v for k, v in result.items() if not k.startswith("_")}))

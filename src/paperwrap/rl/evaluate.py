@@ -264,6 +264,31 @@ def _policy_path(pdir: Path, phase: str, stage: int, paper: str, suffix: str = "
     return Path(pdir) / name / "policy.pt"
 
 
+def subtask_policies(phase_policy: Path) -> dict[str, Path]:
+    """{subtask: policy} of the policies that serve some of a phase policy's subtasks.
+
+    They lie beside it as ``<its folder>+<tag>/policy.pt`` and were trained with
+    ``rl train --subtasks`` (the subtasks are in their metadata); the phase policy serves
+    the rest. The seed trained one policy per subtask: this is that cut, where one is needed.
+    """
+    from paperwrap.rl.policy_file import load_policy
+
+    folder = Path(phase_policy).parent
+    out: dict[str, Path] = {}
+    for path in sorted(folder.parent.glob(f"{folder.name}+*/policy.pt")):
+        subs = load_policy(path).meta.get("train", {}).get("subtasks")
+        if not subs:
+            raise TableArgumentError(
+                f"{path} lies beside {folder.name} as a subtask policy, but was trained on "
+                "every subtask: train it with `rl train --subtasks ...` or move it away"
+            )
+        for sub in subs:
+            if sub in out:
+                raise TableArgumentError(f"{sub} is served by both {out[sub]} and {path}")
+            out[sub] = path
+    return out
+
+
 def evaluate_table(
     pdir: Path,
     *,
@@ -292,9 +317,13 @@ def evaluate_table(
             raise TableArgumentError(f"unknown phase '{phase}': use {', '.join(PHASES)}")
         init = _policy_path(pdir, phase, 1, paper)
         trained = _policy_path(pdir, phase, 2 if paper == "medium" else 3, paper)
-        for p in (init, trained):
+        by_subtask = subtask_policies(trained)
+        for p in (init, trained, *by_subtask.values()):
             meta = _checked(p, allow_mismatch)
             details["policies"][str(p)] = {k: meta[k] for k in ("steps", "seed", "command")}
+        details.setdefault("trained_by_subtask", {})[phase] = {
+            s: str(p) for s, p in by_subtask.items()
+        }
         const, row = best_fixed_action(phase, paper, sweep_json, sweep_runs, workers)
         details["best_fixed_rows"][phase] = row
         spec = EnvSpec(phase=phase, paper=paper, with_paper=True, nominal=nominal)
@@ -303,7 +332,7 @@ def evaluate_table(
                 seed = trial_seed(seed0, si, r)
                 for name, actor in (
                     ("initial", str(init)),
-                    ("trained", str(trained)),
+                    ("trained", str(by_subtask.get(sub, trained))),
                     ("best_fixed", const),
                 ):
                     jobs.append((_spec_items(spec), sub, seed, actor))
