@@ -40,6 +40,12 @@ STAGE1_CHECKPOINT_EVERY = 3000
 STAGE1_SELECT_RUNS = 5
 # Stage 2 holds the actor for its first 5k steps (rl.config.STAGE2_CRITIC_WARMUP): 4k after it.
 ABLATION_STEPS = 9000
+# Subtask policies (`rl train --subtasks`, served in Tables I by `rl eval` in place of the phase
+# policy there): tag, subtasks. Each is a stage 2 from the phase's selected stage 1, at the
+# phase's stage-2 budget, then selected on its subtasks. The top-edge presses need f_r below
+# 0.5 N where the other presses take more, and the observation does not tell the top edge from
+# the bottom before the touch, so the CT1 policy cannot give each its force (docs/rl.md).
+SUBTASK_POLICIES = {"CT1": [("top", "CT1-2,CT1-4")]}
 COMMON = ["--seed", "0", "--actors", "1", "--no-progress", "--json"]
 
 
@@ -138,6 +144,14 @@ def main() -> None:
             else:  # early stopping: stage 3 and Tables I/II get the validated snapshot
                 budget += f" (step {_select(run)} selected)"
             rows.append(_row(name, opts, budget, _copy(run, DEST / name)))
+        for tag, subtasks in SUBTASK_POLICIES.get(phase, []):
+            name = f"{phase}-stage2+{tag}"
+            opts = [*base, "--stage", "2", "--steps", str(s2), "--subtasks", subtasks]
+            opts += ["--init-from", str(root / f"{phase}-stage1" / "policy.pt")]
+            opts += ["--out", str(root / name)]
+            run = Path(_train(opts).get("run_dir", root / name))
+            budget = f"{s2} (step {_select(run)} selected)"
+            rows.append(_row(name, opts, budget, _copy(run, DEST / name)))
         if a.skip_ablation or phase == "CT2":
             continue
         stage1 = root / f"{phase}-stage1" / "policy.pt"
@@ -161,9 +175,9 @@ def main() -> None:
         "paperwrap.cli rl select RUN_DIR`: its best snapshot on the validation seeds is the "
         "policy here (the steps column names it; `selection.json` beside it has every "
         "snapshot's counts). `rl eval` "
-        f"loads them from here by default.\n\n{head}\n"
-        + "\n".join(_merged(DEST / "README.md", rows))
-        + "\n"
+        "loads them from here by default. A `<policy>+<tag>` folder holds a policy trained on "
+        "some of the phase's subtasks (`--subtasks`); `rl eval` uses it for those subtasks in "
+        f"place of `<policy>`.\n\n{head}\n" + "\n".join(_merged(DEST / "README.md", rows)) + "\n"
     )
     if abl_rows:
         (DEST / "ablation").mkdir(parents=True, exist_ok=True)

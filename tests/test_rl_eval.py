@@ -222,11 +222,14 @@ def test_validation_is_refused_with_the_ablation():
 def test_every_committed_policy_matches_this_cell_env_and_il():
     """The policies `rl eval` loads by default were trained on this tree's physics, env and IL
     nets: a change there that is not followed by a retrain fails here, not in a user's table."""
-    from paperwrap.rl.evaluate import _checked, default_policy_dir
+    from paperwrap.rl.evaluate import _checked, default_policy_dir, subtask_policies
 
     paths = sorted(default_policy_dir().rglob("policy.pt"))
-    # Stages 1-3 of three phases, and the ablation's variants of FT and CT1.
-    assert len(paths) == 18
+    # Stages 1-3 of three phases, the ablation's variants of FT and CT1, and CT1's top-edge
+    # policy (stage 2).
+    assert len(paths) == 19
+    top = subtask_policies(default_policy_dir() / "CT1-stage2" / "policy.pt")
+    assert sorted(top) == ["CT1-2", "CT1-4"] and top["CT1-2"].parent.name == "CT1-stage2+top"
     for path in paths:
         _checked(path, allow_mismatch=False)  # raises PolicyMismatch naming the part
 
