@@ -40,11 +40,12 @@ STAGE1_CHECKPOINT_EVERY = 3000
 STAGE1_SELECT_RUNS = 5
 # Stage 2 holds the actor for its first 5k steps (rl.config.STAGE2_CRITIC_WARMUP): 4k after it.
 ABLATION_STEPS = 9000
-# Subtask policies (`rl train --subtasks`, served in Tables I by `rl eval` in place of the phase
-# policy there): tag, subtasks. Each is a stage 2 from the phase's selected stage 1, at the
-# phase's stage-2 budget, then selected on its subtasks. The top-edge presses need f_r below
-# 0.5 N where the other presses take more, and the observation does not tell the top edge from
-# the bottom before the touch, so the CT1 policy cannot give each its force (docs/rl.md).
+# Subtask policies (`rl train --subtasks`, served in Tables I and II by `rl eval` in place of the
+# phase policy there): tag, subtasks. Each is a stage 2 from the phase's selected stage 1, at
+# the phase's stage-2 budget, and its own stage 3 on each paper, each selected on its subtasks.
+# The top-edge presses need f_r below 0.5 N where the other presses take more, and the
+# observation does not tell the top edge from the bottom before the touch, so the CT1 policy
+# cannot give each its force (docs/rl.md).
 SUBTASK_POLICIES = {"CT1": [("top", "CT1-2,CT1-4")]}
 COMMON = ["--seed", "0", "--actors", "1", "--no-progress", "--json"]
 
@@ -152,6 +153,14 @@ def main() -> None:
             run = Path(_train(opts).get("run_dir", root / name))
             budget = f"{s2} (step {_select(run)} selected)"
             rows.append(_row(name, opts, budget, _copy(run, DEST / name)))
+            for paper in ("thin", "thick"):  # its stage 3, from it, as the phase's from its
+                name3 = f"{phase}-stage3-{paper}+{tag}"
+                opts = [*base, "--stage", "3", "--paper", paper, "--steps", str(s3)]
+                opts += ["--subtasks", subtasks, "--init-from", str(run / "policy.pt")]
+                opts += ["--out", str(root / name3)]
+                run3 = Path(_train(opts).get("run_dir", root / name3))
+                budget = f"{s3} (step {_select(run3)} selected)"
+                rows.append(_row(name3, opts, budget, _copy(run3, DEST / name3)))
         if a.skip_ablation or phase == "CT2":
             continue
         stage1 = root / f"{phase}-stage1" / "policy.pt"

@@ -226,10 +226,11 @@ def test_every_committed_policy_matches_this_cell_env_and_il():
 
     paths = sorted(default_policy_dir().rglob("policy.pt"))
     # Stages 1-3 of three phases, the ablation's variants of FT and CT1, and CT1's top-edge
-    # policy (stage 2).
-    assert len(paths) == 19
-    top = subtask_policies(default_policy_dir() / "CT1-stage2" / "policy.pt")
-    assert sorted(top) == ["CT1-2", "CT1-4"] and top["CT1-2"].parent.name == "CT1-stage2+top"
+    # policies (stages 2 and 3).
+    assert len(paths) == 21
+    for name in ("CT1-stage2", "CT1-stage3-thin", "CT1-stage3-thick"):
+        top = subtask_policies(default_policy_dir() / name / "policy.pt")
+        assert sorted(top) == ["CT1-2", "CT1-4"] and top["CT1-2"].parent.name == f"{name}+top"
     for path in paths:
         _checked(path, allow_mismatch=False)  # raises PolicyMismatch naming the part
 
