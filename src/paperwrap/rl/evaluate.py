@@ -140,7 +140,7 @@ def _episode(job: tuple) -> tuple[str, float, float]:
     """(outcome, mean ‖f_idl‖, mean measured ‖f‖) of one deterministic episode.
 
     The measured force is the wrist reading's norm (frame-free). It differs from the target
-    where the position loop does the pulling: the stiff thick sheet pushes back at ≈ 17 N on
+    where the position loop does the pulling: the stiff thick sheet pushes back at ≈ 15 N on
     the end flap while the target stays near 2 N.
     """
     spec_items, subtask, seed, actor = job
