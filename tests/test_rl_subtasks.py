@@ -38,19 +38,21 @@ def test_episodes_cycle_through_the_subset_only():
         envs.close()
 
 
+def _stages_1_and_2(s1, s2, checkpoint_every: int, **base):
+    """A tiny CT2 stage 1 in ``s1`` and the stage 2 that starts from it in ``s2``."""
+    base = dict(phase="CT2", sac=SMALL, nominal="scripted", **base)
+    train(TrainConfig(stage=1, steps=40, checkpoint_every=1000, **base), s1, progress=False)
+    cfg = TrainConfig(
+        stage=2, steps=60, checkpoint_every=checkpoint_every, init_from=str(s1), **base
+    )
+    train(cfg, s2, progress=False)
+    return s2
+
+
 @pytest.fixture(scope="module")
 def subset_run(tmp_path_factory):
     root = tmp_path_factory.mktemp("subset")
-    base = dict(phase="CT2", sac=SMALL, nominal="scripted", subtasks=["CT2-3"])
-    train(
-        TrainConfig(stage=1, steps=40, checkpoint_every=1000, **base), root / "s1", progress=False
-    )
-    train(
-        TrainConfig(stage=2, steps=60, checkpoint_every=30, init_from=str(root / "s1"), **base),
-        root / "s2",
-        progress=False,
-    )
-    return root / "s2"
+    return _stages_1_and_2(root / "s1", root / "s2", 30, subtasks=["CT2-3"])
 
 
 def test_training_and_selection_stay_on_the_subset_with_the_phases_seeds(subset_run, monkeypatch):
@@ -93,12 +95,7 @@ def test_a_subtask_policy_beside_the_phases_serves_its_subtasks_in_the_table(
     import paperwrap.rl.evaluate as ev
 
     pdir = subset_run.parent / "pdir"
-    base = dict(phase="CT2", sac=SMALL, nominal="scripted", checkpoint_every=1000)
-    train(TrainConfig(stage=1, steps=40, **base), pdir / "CT2-stage1", progress=False)
-    init = str(pdir / "CT2-stage1")
-    train(
-        TrainConfig(stage=2, steps=40, init_from=init, **base), pdir / "CT2-stage2", progress=False
-    )
+    _stages_1_and_2(pdir / "CT2-stage1", pdir / "CT2-stage2", 1000)
     shutil.copytree(subset_run, pdir / "CT2-stage2+three")  # trained on CT2-3 only
     seen = []
 
