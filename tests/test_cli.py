@@ -77,6 +77,19 @@ def test_plan_prints_16_subtasks_and_saves_a_plot(tmp_path):
     assert (tmp_path / "plan.png").stat().st_size > 20_000
 
 
+def test_tables_stay_whole_when_output_goes_to_a_log(tmp_path, monkeypatch):
+    # rich's 80 columns off a terminal wrapped each start and goal vector over two lines
+    monkeypatch.delenv("COLUMNS", raising=False)
+    result = runner.invoke(app, ["plan", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    lines = result.output.splitlines()
+    assert any("[0.    0.035 0.003]" in line for line in lines)
+    assert max(len(line) for line in lines) <= 140
+    monkeypatch.setenv("COLUMNS", "100")  # the user's width still wins
+    narrow = runner.invoke(app, ["plan", "--out", str(tmp_path)]).output.splitlines()
+    assert max(len(line) for line in narrow) <= 100
+
+
 def test_plan_for_an_impossible_sheet_is_a_clear_error(tmp_path):
     proc = _run_with_config(tmp_path, "plan", {"sheet": {"size": [0.40, 0.50]}})
     assert proc.returncode == 2

@@ -56,17 +56,17 @@ def demo(
     side; each press starts from the sheet the fold before it left. Subtasks the cell does not
     simulate yet are listed and skipped.
     """
-    from rich.console import Console
     from rich.table import Table
     from tqdm import tqdm
 
+    from paperwrap.cli_cmds.console import table_console
     from paperwrap.envs.subtasks import DEFAULT_SUBTASK, UNSIMULATED, subtask_scene
     from paperwrap.sim import PaperCell, ScriptedParams, run_scripted
     from paperwrap.sim.video import save_contact_sheet, save_video
     from paperwrap.task import make_plan
 
     cfg = _cell_config(material, config)
-    console = Console()
+    console = table_console()
     if scenes is not None:
         kinds = [s.strip() for s in scenes.split(",") if s.strip()]
         for kind in kinds:
@@ -198,9 +198,9 @@ def sweep(
     json_out: bool = typer.Option(False, "--json", help="print one JSON object as the last line"),
 ) -> None:
     """The premise, measured: outcomes against the target force with fixed gains."""
-    from rich.console import Console
     from rich.table import Table
 
+    from paperwrap.cli_cmds.console import table_console
     from paperwrap.config.env import EnvConfig
     from paperwrap.experiments.sweep import premise_bands, rows_json, run_sweep, save_plot
 
@@ -252,7 +252,7 @@ def sweep(
             f"{r.no_crease:.2f}",
             f"{r.not_reached:.2f}",
         )
-    console = Console()
+    console = table_console()
     console.print(table)
     bands = Table(title="the premise: low f_r fails, high f_r damages, a middle f_r succeeds")
     for col in ("subtask", "paper", "kf", "low fails", "high damages", "middle succeeds"):
@@ -284,9 +284,9 @@ def plan(
     """The 16-subtask wrap plan for the configured box and sheet, checked with IK."""
     import math
 
-    from rich.console import Console
     from rich.table import Table
 
+    from paperwrap.cli_cmds.console import table_console
     from paperwrap.task import base_pose, make_plan
     from paperwrap.task.plot import plot_plan
 
@@ -318,7 +318,7 @@ def plan(
                 "goal": s.goal[:3, 3].round(4).tolist(),
             }
         )
-    Console().print(table)
+    table_console().print(table)
     png = plot_plan(wrap, out / "plan.png")
     typer.echo(f"plot: {png}")
     if json_out:

@@ -84,9 +84,9 @@ def evaluate(
     json_out: bool = typer.Option(False, "--json", help="print one JSON object as the last line"),
 ) -> None:
     """Table III (phase accuracy on unseen boxes) and the skills, beside the seed's figures."""
-    from rich.console import Console
     from rich.table import Table
 
+    from paperwrap.cli_cmds.console import table_console
     from paperwrap.il.evaluate import evaluate as run
     from paperwrap.il.model import ILModel, ModelError
 
@@ -105,7 +105,7 @@ def evaluate(
         out=out,
         table3=table3,
     )
-    con = Console()
+    con = table_console()
     if "table3" in res:
         t = Table(title="Table III: phase estimation accuracy (ours | seed)")
         for c in ("boxes", "FT", "CT1", "CT2"):

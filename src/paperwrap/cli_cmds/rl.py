@@ -109,8 +109,7 @@ def select(
     json_out: bool = typer.Option(False, "--json", help="print one JSON object as the last line"),
 ) -> None:
     """Choose the run's policy among its snapshots on the validation seeds (early stopping)."""
-    from rich.console import Console
-
+    from paperwrap.cli_cmds.console import table_console
     from paperwrap.rl.evaluate import PolicyMismatch
     from paperwrap.rl.select import render_selection, select_policy
 
@@ -119,7 +118,7 @@ def select(
     except (PolicyMismatch, FileNotFoundError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise SystemExit(2) from None
-    Console().print(render_selection(result))
+    table_console().print(render_selection(result))
     typer.echo(f"{run_dir / 'policy.pt'} is now the snapshot of step {result['selected']}")
     if json_out:
         print(json.dumps(result))
@@ -181,8 +180,7 @@ def evaluate(
     json_out: bool = typer.Option(False, "--json", help="print one JSON object as the last line"),
 ) -> None:
     """The seed's Table I (II with --paper thin|thick, IV with --ablation), Wilson 95 % CIs."""
-    from rich.console import Console
-
+    from paperwrap.cli_cmds.console import table_console
     from paperwrap.rl.config import PHASES
     from paperwrap.rl.envs import default_nominal
     from paperwrap.rl.evaluate import (
@@ -231,7 +229,7 @@ def evaluate(
     out.mkdir(parents=True, exist_ok=True)
     name = "ablation" if ablation else f"table_{paper}"
     (out / f"{name}.json").write_text(json.dumps(result, indent=2))
-    Console().print(render_table(result))
+    table_console().print(render_table(result))
     for phase, by in result.get("_details", {}).get("trained_by_subtask", {}).items():
         for path in dict.fromkeys(by.values()):  # subtask policies (rl train --subtasks)
             subs = ", ".join(s for s, p in by.items() if p == path)
