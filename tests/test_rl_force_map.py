@@ -1,5 +1,7 @@
 """rl.force_map: the policy's f_r output against the env's, at every boundary it crosses."""
 
+import json
+
 import numpy as np
 import pytest
 from pydantic import ValidationError
@@ -130,3 +132,21 @@ def test_a_loaded_policy_returns_env_actions_and_a_learned_f_r_keeps_its_map(sta
             stage1 / "s3",
             progress=False,
         )
+
+
+def test_the_cli_takes_the_force_map_and_refuses_an_unknown_one(tmp_path):
+    from typer.testing import CliRunner
+
+    from paperwrap.cli import app
+
+    bad = ["rl", "train", "--phase", "FT", "--force-map", "cubic", "--out", str(tmp_path / "b")]
+    res = CliRunner().invoke(app, bad)
+    assert res.exit_code == 2 and "quadratic" in res.output
+    assert not (tmp_path / "b").exists()
+    args = ["rl", "train", "--phase", "CT2", "--stage", "1", "--steps", "10", "--no-progress"]
+    args += ["--nominal", "scripted"]
+    args += ["--force-map", "quadratic", "--checkpoint-every", "1000", "--out", str(tmp_path / "q")]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    stored = json.loads((tmp_path / "q" / "config.json").read_text())["train"]
+    assert stored["force_map"] == "quadratic"

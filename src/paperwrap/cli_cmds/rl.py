@@ -43,6 +43,9 @@ def train(
         None, help="comma-separated subtasks of the phase to train on (default: all of them)"
     ),
     checkpoint_every: int | None = typer.Option(None, min=1, help="env steps between checkpoints"),
+    force_map: str | None = typer.Option(
+        None, help="linear (the env's) or quadratic: how the policy's f_r maps onto the env's"
+    ),
     config: Path | None = typer.Option(None, help="JSON with TrainConfig overrides (sac, per, …)"),
     root: Path = typer.Option(Path("runs/rl"), help="folder of the runs"),
     out: Path | None = typer.Option(None, help="run dir (default: ROOT/<phase>-stage<n>[-paper])"),
@@ -72,6 +75,8 @@ def train(
         data["subtasks"] = [s.strip() for s in subtasks.split(",") if s.strip()]
     if checkpoint_every is not None:
         data["checkpoint_every"] = checkpoint_every
+    if force_map is not None:  # a flag, so a committed policy's command is all of its recipe
+        data["force_map"] = force_map
     run_dir = out or root / _run_name(phase, stage, base.paper, position_only, nominal)
     if init_from is None and stage > 1 and not resume:
         prev = run_dir.parent / _run_name(phase, stage - 1, "medium", position_only, nominal)
