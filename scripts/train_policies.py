@@ -8,9 +8,11 @@ ablation variants. Every run but the ablation's is followed by `paperwrap rl sel
 snapshot with the best outcomes on the validation seeds (medium paper; stage 3 on its own
 paper) becomes its policy, the one the next stage starts from. A 3k-step stage 3 has one
 snapshot, its final policy, so selection keeps it. The ablation variants are not selected:
-Table IV compares them at one budget. All are trained with seed 0 and one Ray actor, with the
-seed's budgets (stage 1: 50k FT / 30k CT1 / 30k CT2, stage 2: 40k / 30k / 30k, stage 3: 20k
-per paper); about 2 h on two cores (FT and CT2 77 min, CT1 40 min), selections included.
+Table IV compares them at one budget. All are trained with seed 0 and one Ray actor (the
+top-edge policies in one process, SUBTASK_POLICIES), with the seed's budgets (stage 1: 50k FT
+/ 30k CT1 / 30k CT2, stage 2: 40k / 30k / 30k, stage 3: 20k per paper); about 3 h on two
+cores (FT and CT2 77 min, CT1 40 min, the top-edge policies about 50 min), selections
+included.
 Each policy, its learning curves and its force-tracking plot are copied to
 src/paperwrap/data/policies/ (ablation/ for Table IV), and each folder's README lists the exact
 command, the budget and the hashes the policy stored.
@@ -41,13 +43,28 @@ STAGE1_SELECT_RUNS = 5
 # Stage 2 holds the actor for its first 5k steps (rl.config.STAGE2_CRITIC_WARMUP): 4k after it.
 ABLATION_STEPS = 9000
 # Subtask policies (`rl train --subtasks`, served in Tables I and II by `rl eval` in place of the
-# phase policy there): tag, subtasks. Each is a stage 2 from the phase's selected stage 1, at
-# the phase's stage-2 budget, and its own stage 3 on each paper, each selected on its subtasks.
-# The top-edge presses need f_r below 0.5 N where the other presses take more, and the
-# observation does not tell the top edge from the bottom before the touch, so the CT1 policy
-# cannot give each its force (docs/rl.md).
-SUBTASK_POLICIES = {"CT1": [("top", "CT1-2,CT1-4")]}
+# phase policy there): tag, subtasks, options that replace COMMON's. Each is a stage 2 from the
+# phase's selected stage 1, at the phase's stage-2 budget, and its own stage 3 on each paper,
+# each selected on its subtasks. The top-edge presses need f_r below 0.5 N where the other
+# presses take more, and the observation does not tell the top edge from the bottom before the
+# touch, so the CT1 policy cannot give each its force (docs/rl.md). Its recipe is the best on
+# the validation seeds of five stage-2 runs (linear map, seeds 0, 1, 2; quadratic, seeds 0, 1):
+# the quadratic force map, one process.
+SUBTASK_POLICIES = {
+    "CT1": [("top", "CT1-2,CT1-4", {"--force-map": "quadratic", "--actors": "0"})],
+}
 COMMON = ["--seed", "0", "--actors", "1", "--no-progress", "--json"]
+
+
+def _with(opts: list[str], flags: dict[str, str]) -> list[str]:
+    """``opts`` with each flag's value replaced, or the flag appended where it is missing."""
+    out = list(opts)
+    for flag, value in flags.items():
+        if flag in out:
+            out[out.index(flag) + 1] = value
+        else:
+            out += [flag, value]
+    return out
 
 
 def _cli(args: list[str]) -> dict:
@@ -145,9 +162,9 @@ def main() -> None:
             else:  # early stopping: stage 3 and Tables I/II get the validated snapshot
                 budget += f" (step {_select(run)} selected)"
             rows.append(_row(name, opts, budget, _copy(run, DEST / name)))
-        for tag, subtasks in SUBTASK_POLICIES.get(phase, []):
+        for tag, subtasks, flags in SUBTASK_POLICIES.get(phase, []):
             name = f"{phase}-stage2+{tag}"
-            opts = [*base, "--stage", "2", "--steps", str(s2), "--subtasks", subtasks]
+            opts = _with([*base, "--stage", "2", "--steps", str(s2), "--subtasks", subtasks], flags)
             opts += ["--init-from", str(root / f"{phase}-stage1" / "policy.pt")]
             opts += ["--out", str(root / name)]
             run = Path(_train(opts).get("run_dir", root / name))
@@ -155,7 +172,7 @@ def main() -> None:
             rows.append(_row(name, opts, budget, _copy(run, DEST / name)))
             for paper in ("thin", "thick"):  # its stage 3, from it, as the phase's from its
                 name3 = f"{phase}-stage3-{paper}+{tag}"
-                opts = [*base, "--stage", "3", "--paper", paper, "--steps", str(s3)]
+                opts = _with([*base, "--stage", "3", "--paper", paper, "--steps", str(s3)], flags)
                 opts += ["--subtasks", subtasks, "--init-from", str(run / "policy.pt")]
                 opts += ["--out", str(root / name3)]
                 run3 = Path(_train(opts).get("run_dir", root / name3))

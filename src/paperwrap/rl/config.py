@@ -203,8 +203,8 @@ class TrainConfig(_Strict):
     init_from: str | None = None  # policy or checkpoint of the previous stage
     position_only: bool = False  # keep the stage-1 force constants (the ablation)
     # How the policy's f_r output maps onto the env's (rl.force_map): "linear" (the env's own
-    # scale, every committed policy) or "quadratic" (f_r = f_max ((u + 1) / 2)², room for the
-    # sub-newton presses the top edge needs).
+    # scale, every committed policy but the top-edge ones) or "quadratic" (f_r = f_max
+    # ((u + 1) / 2)², room for the sub-newton presses the top edge needs).
     force_map: ForceMapName = "linear"
     # Train on these of the phase's subtasks only (None: all of them, the recommended cut). The
     # seed trained one policy per subtask; a subset gives a subtask group its own policy.
