@@ -46,6 +46,9 @@ def train(
     force_map: str | None = typer.Option(
         None, help="linear (the env's) or quadratic: how the policy's f_r maps onto the env's"
     ),
+    learning_rate: float | None = typer.Option(
+        None, help="SAC learning rate of actor, critics and alpha (default: the preset's 3e-4)"
+    ),
     config: Path | None = typer.Option(None, help="JSON with TrainConfig overrides (sac, per, …)"),
     root: Path = typer.Option(Path("runs/rl"), help="folder of the runs"),
     out: Path | None = typer.Option(None, help="run dir (default: ROOT/<phase>-stage<n>[-paper])"),
@@ -77,6 +80,8 @@ def train(
         data["checkpoint_every"] = checkpoint_every
     if force_map is not None:  # a flag, so a committed policy's command is all of its recipe
         data["force_map"] = force_map
+    if learning_rate is not None:  # a flag for the same reason
+        data["sac"] = {**data["sac"], "learning_rate": learning_rate}
     run_dir = out or root / _run_name(phase, stage, base.paper, position_only, nominal)
     if init_from is None and stage > 1 and not resume:
         prev = run_dir.parent / _run_name(phase, stage - 1, "medium", position_only, nominal)
