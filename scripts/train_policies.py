@@ -43,16 +43,18 @@ STAGE1_SELECT_RUNS = 5
 # Stage 2 holds the actor for its first 5k steps (rl.config.STAGE2_CRITIC_WARMUP): 4k after it.
 ABLATION_STEPS = 9000
 # Subtask policies (`rl train --subtasks`, served in Tables I and II by `rl eval` in place of the
-# phase policy there): tag, subtasks, options that replace COMMON's. Each is a stage 2 from the
-# phase's selected stage 1, at the phase's stage-2 budget, and its own stage 3 on each paper,
-# each selected on its subtasks. The top-edge presses need f_r below 0.5 N where the other
-# presses take more, and the observation does not tell the top edge from the bottom before the
-# touch, so the CT1 policy cannot give each its force (docs/rl.md). Its recipe is the best on
-# the validation seeds of five stage-2 runs (linear map, seeds 0, 1, 2; quadratic, seeds 0, 1):
-# the quadratic force map, one process.
-SUBTASK_POLICIES = {
-    "CT1": [("top", "CT1-2,CT1-4", {"--force-map": "quadratic", "--actors": "0"})],
-}
+# phase policy there): tag, subtasks, options that replace COMMON's in both stages, and those of
+# stage 2 alone. Each is a stage 2 from the phase's selected stage 1, at the phase's stage-2
+# budget, and its own stage 3 on each paper, each selected on its subtasks. The top-edge presses
+# need f_r below 0.5 N where the other presses take more, and the observation does not tell the top
+# edge from the bottom before the touch, so the CT1 policy cannot give each its force (docs/rl.md).
+# Its recipe is the best on the validation seeds of seven stage-2 runs (linear map, seeds 0, 1, 2;
+# quadratic, seeds 0, 1; quadratic at a third of the preset's learning rate, seeds 0, 1): the
+# quadratic force map, one process, SAC learning rate 1e-4 in stage 2. Its stage 3 keeps the
+# preset's rate: from the chosen stage 2 that scored 17 of 20 on thin and 17 on thick paper, 1e-4
+# there 15 and 17.
+TOP_EDGE = {"--force-map": "quadratic", "--actors": "0"}
+SUBTASK_POLICIES = {"CT1": [("top", "CT1-2,CT1-4", TOP_EDGE, {"--learning-rate": "0.0001"})]}
 COMMON = ["--seed", "0", "--actors", "1", "--no-progress", "--json"]
 
 
@@ -162,9 +164,10 @@ def main() -> None:
             else:  # early stopping: stage 3 and Tables I/II get the validated snapshot
                 budget += f" (step {_select(run)} selected)"
             rows.append(_row(name, opts, budget, _copy(run, DEST / name)))
-        for tag, subtasks, flags in SUBTASK_POLICIES.get(phase, []):
+        for tag, subtasks, flags, stage2_flags in SUBTASK_POLICIES.get(phase, []):
             name = f"{phase}-stage2+{tag}"
-            opts = _with([*base, "--stage", "2", "--steps", str(s2), "--subtasks", subtasks], flags)
+            opts = [*base, "--stage", "2", "--steps", str(s2), "--subtasks", subtasks]
+            opts = _with(opts, {**flags, **stage2_flags})
             opts += ["--init-from", str(root / f"{phase}-stage1" / "policy.pt")]
             opts += ["--out", str(root / name)]
             run = Path(_train(opts).get("run_dir", root / name))
