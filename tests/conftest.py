@@ -16,3 +16,16 @@ BASE = (-0.28, 0.19, 0.0)
 @pytest.fixture
 def cfg() -> CellConfig:
     return CellConfig(robot={"base_position": BASE})
+
+
+@pytest.fixture
+def tiny_rl_train():
+    """`paperwrap rl train` of a 10-step CT2 stage 1 plus the given options: a flag that is
+    ignored then fails its test fast instead of starting a full preset run."""
+    from typer.testing import CliRunner
+
+    from paperwrap.cli import app
+
+    args = ["rl", "train", "--phase", "CT2", "--stage", "1", "--steps", "10", "--no-progress"]
+    args += ["--nominal", "scripted", "--checkpoint-every", "1000"]
+    return lambda *extra: CliRunner().invoke(app, [*args, *extra])

@@ -134,18 +134,11 @@ def test_a_loaded_policy_returns_env_actions_and_a_learned_f_r_keeps_its_map(sta
         )
 
 
-def test_the_cli_takes_the_force_map_and_refuses_an_unknown_one(tmp_path):
-    from typer.testing import CliRunner
-
-    from paperwrap.cli import app
-
-    # a tiny run either way, so that an ignored flag fails here fast instead of training long
-    args = ["rl", "train", "--phase", "CT2", "--stage", "1", "--steps", "10", "--no-progress"]
-    args += ["--nominal", "scripted", "--checkpoint-every", "1000"]
-    res = CliRunner().invoke(app, [*args, "--force-map", "cubic", "--out", str(tmp_path / "b")])
+def test_the_cli_takes_the_force_map_and_refuses_an_unknown_one(tmp_path, tiny_rl_train):
+    res = tiny_rl_train("--force-map", "cubic", "--out", str(tmp_path / "b"))
     assert res.exit_code == 2 and "quadratic" in res.output
     assert not (tmp_path / "b").exists()
-    res = CliRunner().invoke(app, [*args, "--force-map", "quadratic", "--out", str(tmp_path / "q")])
+    res = tiny_rl_train("--force-map", "quadratic", "--out", str(tmp_path / "q"))
     assert res.exit_code == 0, res.output
     stored = json.loads((tmp_path / "q" / "config.json").read_text())["train"]
     assert stored["force_map"] == "quadratic"

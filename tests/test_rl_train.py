@@ -126,20 +126,18 @@ def test_hash_mismatch_names_the_part_that_changed():
     check_hashes(h, dict(h), "policy X")
 
 
-def test_the_cli_learning_rate_reaches_the_optimizers_and_a_bad_one_is_refused(tmp_path):
-    from typer.testing import CliRunner
-
-    from paperwrap.cli import app
+def test_the_cli_learning_rate_reaches_the_optimizers_and_a_bad_one_is_refused(
+    tmp_path, tiny_rl_train
+):
     from paperwrap.rl.learner import Learner
 
     cfg_file = tmp_path / "over.json"
     cfg_file.write_text(json.dumps({"sac": {"batch_size": 16}}))
-    args = ["rl", "train", "--phase", "CT2", "--stage", "1", "--steps", "10", "--no-progress"]
-    args += ["--nominal", "scripted", "--checkpoint-every", "1000", "--config", str(cfg_file)]
-    res = CliRunner().invoke(app, [*args, "--learning-rate", "0", "--out", str(tmp_path / "b")])
+    over = ["--config", str(cfg_file)]
+    res = tiny_rl_train(*over, "--learning-rate", "0", "--out", str(tmp_path / "b"))
     assert res.exit_code == 2 and "learning_rate" in res.output
     assert not (tmp_path / "b").exists()
-    res = CliRunner().invoke(app, [*args, "--learning-rate", "1e-4", "--out", str(tmp_path / "a")])
+    res = tiny_rl_train(*over, "--learning-rate", "1e-4", "--out", str(tmp_path / "a"))
     assert res.exit_code == 0, res.output
     stored = json.loads((tmp_path / "a" / "config.json").read_text())["train"]
     # the flag and the --config file's other SAC keys both hold
