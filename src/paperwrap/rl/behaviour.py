@@ -260,6 +260,7 @@ def _step_path_sources() -> str:
     for v in (mujoco.__version__, np.__version__, numba.__version__, sys.version):
         h.update(v.encode())
     h.update(os.environ.get("PAPERWRAP_CONTROL", "").encode())
+    h.update(os.environ.get("PAPERWRAP_CREASE", "").encode())
     return h.hexdigest()
 
 

@@ -96,6 +96,14 @@ class PaperCell:
         self._pad_geoms = np.array(
             [self.model.geom(n).id for n in ("pad_left", "pad_right", "tip_left", "tip_right")]
         )
+        if self.monitor is not None:
+            # The fingertips and pads load the fold line within a tip radius plus one fine
+            # element of it: the elements beside the fold hinge carry the load to it.
+            pads = self._pad_geoms[:2]
+            self.monitor.attach_tool(
+                self._pad_geoms, pads, float(self.model.geom_size[self._pad_geoms[2], 0])
+                + cfg.sheet.spacing_fine,
+            )  # fmt: skip
         self._renderer = None
         self._grasp_idx = np.array(self.cm.grasp_eq, dtype=np.int64)
         # The per-step reads run compiled unless the reference path is asked for.
@@ -200,12 +208,17 @@ class PaperCell:
         start = patch.positions if sheet is None else self._check_sheet(sheet).positions
         for i in self.cm.free_vert:
             self.data.qpos[self.cm.vert_qpos[i]] = start[i] - patch.flat_positions[i]
+        adr = int(self.model.flex_plasticadr[0])
         if sheet is not None:
-            adr = int(self.model.flex_plasticadr[0])
             self.data.plastic[adr : adr + len(sheet.plastic)] = sheet.plastic
             if self.monitor is not None:
                 self.monitor.torn = sheet.torn
+        plastic = self.data.plastic.copy()
         mujoco.mj_forward(self.model, self.data)
+        if self.monitor is not None and self.monitor.pressing:
+            # mj_forward yields a layout bent past onset at once; under the pressing crease
+            # model a crease comes only from pressing, so the start keeps the plastic it had.
+            self.data.plastic[:] = plastic
         if self.kind == "fold":
             self.set_grasp(True)
         settle = round(self.cfg.physics.settle_time / self.cfg.physics.timestep)
@@ -281,7 +294,10 @@ class PaperCell:
             self.steps += 1
 
     def _physics_step(self) -> None:
+        before = None if self.monitor is None else self.monitor.plastic_before_step(self.data)
         mujoco.mj_step(self.model, self.data)
+        if before is not None:
+            self.monitor.gate_plastic(self.data, before)
         d = self.data
         if self._compiled and self._state_ok(
             d.warning.number, _BAD_INDEX, d.qpos, d.qvel, _MAX_SPEED

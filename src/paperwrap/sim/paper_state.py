@@ -5,11 +5,12 @@
   the edge strain. A triangle above the calibrated tear tension (sim/calibration.py) or an edge
   beyond the paper's strain at break tears the sheet. MuJoCo has no fracture, so a tear latches
   for the rest of the episode.
-- **Crease**: plastic bending on the fold line. Every step reports MuJoCo's plastic bend state
-  summed on the fold-line hinges; the outcome reads the *retained fold angle*: the sheet, with
-  its plastic state, is released in a copy of the patch without gravity, contacts or tools and
-  left to spring back; the fold angle that stays is the crease. A crease that springs back is
-  not a crease.
+- **Crease**: plastic bending on the fold line, set only by pressing (sim/crease.py: the tool's
+  line load on the fold line gates MuJoCo's bend plasticity after every physics step). Every
+  step reports the plastic bend state summed on the fold-line hinges; the outcome reads the
+  *retained fold angle*: the sheet, with its plastic state, is released in a copy of the patch
+  without gravity, contacts or tools and left to spring back; the fold angle that stays is the
+  crease. A crease that springs back is not a crease.
 - **Wrinkle**: off the fold bands, the RMS dihedral angle of the worked flap's hinges and the RMS
   stand-off of its vertices from the face it should lie on, measured after the tool released it
   and the sheet settled.
@@ -24,6 +25,14 @@ import mujoco
 import numpy as np
 
 from paperwrap.config import CellConfig
+from paperwrap.sim.contacts import contact_forces
+from paperwrap.sim.crease import (
+    CREASE_WIDTH_PER_THICKNESS,
+    LOAD_TIME_CONSTANT,
+    crease_fraction,
+    crease_model,
+    point_segment_distance,
+)
 from paperwrap.sim.membrane import membrane_tension, rest_inverse
 from paperwrap.sim.scene import PatchGeometry
 from paperwrap.step_path import step_path
@@ -161,14 +170,108 @@ class PaperMonitor:
         self.bend_adr = self.plastic_adr + (
             3 * int(model.flex_elemnum[0]) if model.flex_plasticmode[0] & 2 else 0
         )
+        # Crease hinges: the interior edges across which `fold_angle` reads this scene's fold
+        # (the fold band and the strips beside it), so that every bend the reading sees is
+        # under the crease model; the fold line itself: the fold row's vertices in order.
+        reach = cfg.sheet.fold_band + FOLD_SIDE_WIDTH + 1e-9
+        self.crease_edges = np.flatnonzero(interior & (np.abs(ev - fold_v) <= reach))
+        row = np.flatnonzero(np.isclose(v, fold_v))
+        self.fold_verts = row[np.argsort(mesh.uv[row, 0])]
+        self.crease_width_per_t = CREASE_WIDTH_PER_THICKNESS
+        self.load_time_constant = LOAD_TIME_CONSTANT
+        self._dt = float(model.opt.timestep)
+        self._tool: tuple | None = None
+        self.pressing = crease_model() == "pressing"
         self.reset()
 
+    def attach_tool(self, tool_geoms: np.ndarray, pad_geoms: np.ndarray, zone: float) -> None:
+        """The geoms that press the fold line (their contacts load it), the pad boxes whose
+        extent along the fold is the contact length, and the crease zone's half-width [m]."""
+        self._tool = (np.asarray(tool_geoms), np.asarray(pad_geoms), float(zone))
+
     def reset(self) -> None:
+        n = len(self.crease_edges)
+        self.crease_load = np.zeros(n)  # N/m, filtered line load on each crease hinge
+        self.crease_load_max = np.zeros(n)  # N/m, its largest value so far
+        self.line_load = 0.0  # N/m, this step's line load on the fold line (unfiltered)
         self.torn = False
         self.torn_at_grasp = False
         self._over = 0
         self.peak_since_read = 0.0
         self.strain_since_read = 0.0
+
+    def plastic_before_step(self, data: mujoco.MjData) -> np.ndarray | None:
+        """The bend plastic state before a physics step (for `gate_plastic` after it)."""
+        if self.plastic_adr < 0 or not self.pressing:
+            return None
+        return data.plastic[self.bend_adr : self.bend_adr + len(self.edges)].copy()
+
+    def gate_plastic(self, data: mujoco.MjData, before: np.ndarray | None) -> None:
+        """After a physics step: measure the line load, then accept MuJoCo's new plastic bend
+        on the fold band's hinges only up to the crease fraction the load has pressed
+        (sim/crease.py)."""
+        if before is None:
+            return
+        if self._tool is not None and self.patch.kind in ("press", "pinch"):
+            self._update_line_load(data)
+        sl = slice(self.bend_adr, self.bend_adr + len(self.edges))
+        after = data.plastic[sl]
+        changed = after != before
+        if not changed.any():
+            return
+        # Off the fold band MuJoCo's plasticity stands (a buckle in thick paper kinks for good);
+        # on it the mesh cannot resolve a fold's radius, and the crease model decides.
+        phi = np.ones(len(self.edges))
+        if len(self.crease_edges):
+            phi[self.crease_edges] = crease_fraction(
+                self.crease_load_max, self.mat, self.crease_width_per_t
+            )
+        a0, a1 = np.abs(before), np.abs(after)
+        same = (np.sign(after) == np.sign(before)) | (before == 0.0)
+        grow = same & (a1 > a0)
+        flip = ~same
+        gated = after.copy()
+        gated[grow] = np.sign(after[grow]) * np.maximum(a0[grow], phi[grow] * a1[grow])
+        gated[flip] = np.sign(after[flip]) * phi[flip] * a1[flip]
+        data.plastic[sl] = gated
+
+    def _update_line_load(self, data: mujoco.MjData) -> None:
+        tool, pads, zone = self._tool
+        x = data.flexvert_xpos
+        q = 0.0
+        loaded = np.zeros(len(self.crease_edges), dtype=bool)
+        if data.ncon:
+            cf = contact_forces(self.model, data)
+            is_tool = np.isin(cf.geom, tool)
+            hit = is_tool[:, 0] ^ is_tool[:, 1]
+            if hit.any():
+                pos, force = cf.pos[hit], cf.normal[hit]
+                fv = x[self.fold_verts]
+                d_fold = point_segment_distance(pos, fv[:-1], fv[1:]).min(axis=1)
+                near = d_fold <= zone
+                if near.any():
+                    length = self._contact_length(data, pads, fv[-1] - fv[0])
+                    q = float(force[near].sum()) / length
+                    if self.patch.kind == "pinch":
+                        q /= 2.0  # squeezed from both sides: each side carries the load
+                    e = self.edges[self.crease_edges]
+                    d_hinge = point_segment_distance(pos[near], x[e[:, 0]], x[e[:, 1]])
+                    loaded = (d_hinge <= zone).any(axis=0)
+        self.line_load = q
+        alpha = min(1.0, self._dt / self.load_time_constant)
+        self.crease_load += alpha * (np.where(loaded, q, 0.0) - self.crease_load)
+        np.maximum(self.crease_load_max, self.crease_load, out=self.crease_load_max)
+
+    def _contact_length(self, data: mujoco.MjData, pads: np.ndarray, along: np.ndarray) -> float:
+        """Extent [m] of the pad boxes along the fold direction (their union)."""
+        f = along / max(float(np.linalg.norm(along)), 1e-12)
+        lo, hi = np.inf, -np.inf
+        for g in pads:
+            R = data.geom_xmat[g].reshape(3, 3)
+            c = float(data.geom_xpos[g] @ f)
+            r = float(np.abs(R.T @ f) @ self.model.geom_size[g])
+            lo, hi = min(lo, c - r), max(hi, c + r)
+        return max(hi - lo, 1e-3)
 
     def _measure(self, x: np.ndarray) -> tuple[float, float]:
         if self._compiled:
@@ -335,7 +438,9 @@ class PaperMonitor:
         flex.thickness = self.mat.thickness
         flex.damping = self.mat.damping
         flex.elastic2d = 3
-        flex.stressyield = list(self.model.flex_yield[0])
+        # Under the pressing crease model a released sheet unloads elastically: the copy keeps
+        # the plastic state it is given, with a yield no springback reaches (sim/crease.py).
+        flex.stressyield = [0.0, 1e30] if self.pressing else list(self.model.flex_yield[0])
         flex.contype = 0
         flex.conaffinity = 0
         model = spec.compile()

@@ -1,0 +1,123 @@
+"""Crease by pressing: a sub-grid model on the hinges of the fold line.
+
+The mesh bends a fold over one 8 mm row of elements, so MuJoCo's bend plasticity alone keeps
+any fold past a few tens of degrees, pressed or not: the crease came from geometry. Real paper
+keeps a crease only where a line load drove a narrow zone of the fold to its plastic moment
+(Beex & Peerlings, Int. J. Solids Struct. 46, 2009; Holmen Paper Academy, "Paperboard creasing
+and folding"); a loose or taut fold springs back. So here a hinge may take up plastic bend
+only in proportion to the crease that the line load pressed onto it:
+
+- **Line load.** Each physics step, the normal forces of the tool's contacts (fingertips and
+  pads, with the box or the sheet) that lie within `crease_zone` of the fold line, divided by
+  the tool's contact length along the fold. The sheet is thinner than the contact resolution:
+  where the tool meets the box over the sheet, that force goes through the paper. A pinch
+  squeezes the paper from both sides, so there the load is half the sum.
+- **Filter.** A first-order low-pass of `LOAD_TIME_CONSTANT` (one-step impulses of a contact
+  snapping onto a milligram vertex set no crease); each hinge keeps the largest filtered load
+  it has carried.
+- **Crease fraction** φ(q) from a creasing model derived from sourced constants
+  (docs/notes/2026-12-20-force-physics-sources.md §6): a crease zone of width s ≈ 4t in
+  three-point bending goes plastic at q0 = σ_y t²/s = E ε_y t/4 and is fully pressed at
+  q1 = σ_t t/4 = T_s/4; between them the loaded fold radius falls as a power law of the line
+  load (ASME IDETC-CIE 2013, paper 55942: fold radius against rolling force) from the
+  elastic-limit radius R_e = t/(2 ε_y) to R = t; elastic unloading at the initial modulus
+  (Ramasubramanian & Wang, Int. J. Solids Struct. 44, 2007) keeps φ = 1 − 3 ε_y R / t of the
+  fold (0 at q0, 0.99 at q1).
+- **Gate.** After each step the plastic bend MuJoCo integrated is accepted on a hinge only up
+  to φ of its perfectly plastic value: |p| ← max(|p_before|, φ·|p_MuJoCo|). Off the fold line,
+  or without a press, φ = 0 and no bend yields: a fold springs back.
+
+The crease then lives in MuJoCo's own plastic state, so the springback read
+(`PaperMonitor.retained_fold_angle`), chaining and `get_state` carry it unchanged.
+
+**Not yet the default.** ``PAPERWRAP_CREASE=pressing`` switches it on; the default
+(``geometric``) is MuJoCo's bend plasticity alone, as the committed policies were trained. The
+bottom-edge press and the pinch do not yet put their load on the fold line (measured in
+docs/notes/2026-12-22-crease-by-pressing.md), so switching the default waits for that and for
+the one retrain; the behaviour hash (paperwrap.rl.behaviour) keys its cache on this variable.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from paperwrap.config import PaperMaterial
+
+__all__ = [
+    "CREASE_MODELS",
+    "CREASE_WIDTH_PER_THICKNESS",
+    "LOAD_TIME_CONSTANT",
+    "crease_fraction",
+    "crease_model",
+    "full_crease_load",
+    "onset_line_load",
+    "point_segment_distance",
+]
+
+# Crease zone width s in sheet thicknesses: creases are 0.1–1 mm wide (Beex & Peerlings 2009;
+# Holmen Paper Academy), i.e. 1.4–14 t for 0.07–0.26 mm paper; s = 4t sits inside that range.
+# Unsourced as one number: swept ±50 % in the sensitivity table (docs/cell.md).
+CREASE_WIDTH_PER_THICKNESS = 4.0
+# Creasing is a visco-plastic flow (Farain, Phys. Rev. Applied 13, 014031, 2020: within a given
+# time no load folds below a minimum angle), so a load must last to crease. 30 ms: no published
+# number; swept ±50 % in the sensitivity table.
+LOAD_TIME_CONSTANT = 0.03  # s
+
+
+CREASE_MODELS = ("geometric", "pressing")
+
+
+def crease_model() -> str:
+    """``"geometric"`` (default: MuJoCo's bend plasticity alone) or ``"pressing"`` (the
+    line-load gate of this module), from $PAPERWRAP_CREASE; read at each cell build."""
+    model = os.environ.get("PAPERWRAP_CREASE", "geometric")
+    if model not in CREASE_MODELS:
+        raise ValueError(
+            f"PAPERWRAP_CREASE must be one of {CREASE_MODELS}, got {model!r}: 'pressing' creases "
+            "only where the tool presses the fold line"
+        )
+    return model
+
+
+def onset_line_load(mat: PaperMaterial, width_per_t: float = CREASE_WIDTH_PER_THICKNESS) -> float:
+    """Line load [N/m] at which the crease zone first yields: σ_y t² / s, σ_y = E ε_y."""
+    return mat.young * mat.yield_strain * mat.thickness / width_per_t
+
+
+def full_crease_load(mat: PaperMaterial, width_per_t: float = CREASE_WIDTH_PER_THICKNESS) -> float:
+    """Line load [N/m] that presses the crease to R = t: σ_t t² / s, σ_t = T_s / t."""
+    return mat.tensile_strength / width_per_t
+
+
+def crease_fraction(
+    q: np.ndarray | float,
+    mat: PaperMaterial,
+    width_per_t: float = CREASE_WIDTH_PER_THICKNESS,
+) -> np.ndarray:
+    """Fraction φ ∈ [0, 1] of a full crease that line load ``q`` [N/m] presses in."""
+    q = np.asarray(q, dtype=float)
+    q0 = onset_line_load(mat, width_per_t)
+    q1 = full_crease_load(mat, width_per_t)
+    t, ey = mat.thickness, mat.yield_strain
+    r_elastic = t / (2.0 * ey)
+    if q1 <= q0 or r_elastic <= t:
+        # A paper that yields before it creases tight: any load past onset sets it fully.
+        return np.where(q > q0, 1.0, 0.0)
+    m = math.log(r_elastic / t) / math.log(q1 / q0)
+    ratio = np.maximum(q, 1e-12) / q0
+    radius = np.clip(r_elastic * ratio ** (-m), t, r_elastic)
+    phi = 1.0 - 3.0 * ey * radius / t
+    return np.where(q > q0, np.clip(phi, 0.0, 1.0), 0.0)
+
+
+def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n, m) distances from points ``p`` (n, 3) to segments ``a``–``b`` (m, 3 each)."""
+    ab = b - a
+    ap = p[:, None, :] - a[None, :, :]
+    denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-30)
+    s = np.clip(np.einsum("nmj,mj->nm", ap, ab) / denom, 0.0, 1.0)
+    closest = a[None, :, :] + s[..., None] * ab[None, :, :]
+    return np.linalg.norm(p[:, None, :] - closest, axis=2)

@@ -1,0 +1,113 @@
+"""Crease by pressing (sim/crease.py, PAPERWRAP_CREASE=pressing): the model and its gate."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from paperwrap.config import CellConfig
+from paperwrap.config.materials import MATERIAL_PRESETS
+from paperwrap.sim.cell import PaperCell
+from paperwrap.sim.crease import (
+    crease_fraction,
+    crease_model,
+    full_crease_load,
+    onset_line_load,
+)
+
+PAPERS = ("thin", "medium", "thick")
+
+
+@pytest.fixture
+def pressing(monkeypatch):
+    monkeypatch.setenv("PAPERWRAP_CREASE", "pressing")
+
+
+def test_crease_fraction_is_zero_below_onset_and_full_at_the_full_load():
+    for name in PAPERS:
+        mat = MATERIAL_PRESETS[name]
+        q0, q1 = onset_line_load(mat), full_crease_load(mat)
+        assert q0 < q1
+        assert crease_fraction(0.0, mat) == 0.0
+        assert crease_fraction(0.99 * q0, mat) == 0.0
+        assert crease_fraction(q1, mat) > 0.98
+        q = np.linspace(0.0, 2 * q1, 400)
+        assert np.all(np.diff(crease_fraction(q, mat)) >= 0.0)
+
+
+def test_creasing_needs_more_line_load_for_thicker_paper():
+    onset = [onset_line_load(MATERIAL_PRESETS[n]) for n in PAPERS]
+    assert onset[0] < onset[1] < onset[2]
+    # The load that presses a quarter crease in, in the same order.
+    q = np.linspace(0.0, 3000.0, 30001)
+    quarter = [q[np.argmax(crease_fraction(q, MATERIAL_PRESETS[n]) >= 0.25)] for n in PAPERS]
+    assert quarter[0] < quarter[1] < quarter[2]
+
+
+def test_an_unknown_crease_model_is_refused(monkeypatch):
+    monkeypatch.setenv("PAPERWRAP_CREASE", "pressed")
+    with pytest.raises(ValueError, match="PAPERWRAP_CREASE"):
+        crease_model()
+    monkeypatch.delenv("PAPERWRAP_CREASE")
+    assert crease_model() == "geometric"
+
+
+@pytest.mark.parametrize(
+    ("kind", "edge"),
+    [("press", "top"), ("press", "bottom"), ("press", "vertical"), ("pinch", "top")],
+)
+def test_start_layouts_carry_no_crease(pressing, kind, edge):
+    """The loose layouts bend the fold band past MuJoCo's onset; pressed by nothing, they keep
+    no crease (under the geometric model they keep 14-100 % of the fold)."""
+    cfg = CellConfig(material="medium", press_edge=edge)
+    cell = PaperCell(cfg, kind)
+    cell.reset(seed=0)
+    formed, frac = cell.monitor.crease_formed(cell.data)
+    assert not formed and frac < 0.1
+    fold = cell.monitor.crease_edges
+    bend = cell.data.plastic[
+        cell.monitor.bend_adr : cell.monitor.bend_adr + len(cell.monitor.edges)
+    ]
+    assert np.abs(bend[fold]).sum() < 1e-6 * max(1.0, np.abs(bend).sum())
+
+
+def test_a_line_load_on_the_fold_line_lets_the_fold_band_yield(pressing):
+    """The gate: the same bend yields once the hinges carry a line load past the full crease."""
+    cell = PaperCell(CellConfig(material="medium", press_edge="vertical"), "press")
+    cell.reset(seed=0)
+    mon = cell.monitor
+    mon.crease_load_max[:] = 2 * full_crease_load(cell.cfg.paper)
+    before = np.zeros(len(mon.edges))
+    sl = slice(mon.bend_adr, mon.bend_adr + len(mon.edges))
+    after = np.zeros(len(mon.edges))
+    after[mon.crease_edges] = 5.0
+    cell.data.plastic[sl] = after
+    mon._tool = None  # no contacts to read: keep the load set above
+    mon.gate_plastic(cell.data, before)
+    assert np.allclose(cell.data.plastic[sl][mon.crease_edges], 5.0, rtol=0.02)
+    mon.crease_load_max[:] = 0.0
+    cell.data.plastic[sl] = after
+    mon.gate_plastic(cell.data, before)
+    assert np.all(cell.data.plastic[sl][mon.crease_edges] == 0.0)
+
+
+@pytest.mark.parametrize(("f_r", "creased"), [(0.0, False), (8.0, True)])
+def test_vertical_edge_press_creases_only_when_pressed(pressing, f_r, creased):
+    """CT1-5 on medium paper: touching leaves no crease; an 8 N press creases."""
+    from paperwrap.envs import PaperWrapEnv
+
+    env = PaperWrapEnv(subtask="CT1-5", material="medium")
+    env.reset(seed=1000)
+    a = np.zeros(env.action_space.shape, dtype=np.float32)
+    a[12] = 2.0 * f_r / env.cfg.f_max - 1.0
+    info = {}
+    for _ in range(env.cfg.max_steps):
+        *_, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
+    load = env.cell.monitor.crease_load_max.max()
+    env.close()
+    assert (info["outcome"] == "success") is creased
+    if not creased:
+        assert info["outcome"] == "no_crease"
+        assert load < onset_line_load(MATERIAL_PRESETS["medium"])
