@@ -208,8 +208,8 @@ class PaperCell:
         start = patch.positions if sheet is None else self._check_sheet(sheet).positions
         for i in self.cm.free_vert:
             self.data.qpos[self.cm.vert_qpos[i]] = start[i] - patch.flat_positions[i]
-        adr = int(self.model.flex_plasticadr[0])
         if sheet is not None:
+            adr = int(self.model.flex_plasticadr[0])
             self.data.plastic[adr : adr + len(sheet.plastic)] = sheet.plastic
             if self.monitor is not None:
                 self.monitor.torn = sheet.torn
