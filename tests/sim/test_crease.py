@@ -111,3 +111,49 @@ def test_vertical_edge_press_creases_only_when_pressed(pressing, f_r, creased):
     if not creased:
         assert info["outcome"] == "no_crease"
         assert load < onset_line_load(MATERIAL_PRESETS["medium"])
+
+
+def test_sensitivity_scales_apply_and_bad_ones_are_refused(monkeypatch):
+    from paperwrap.sim.crease import (
+        CREASE_WIDTH_PER_THICKNESS,
+        LOAD_TIME_CONSTANT,
+        crease_constants,
+    )
+
+    monkeypatch.setenv("PAPERWRAP_CREASE_WIDTH_SCALE", "0.5")
+    monkeypatch.setenv("PAPERWRAP_CREASE_TAU_SCALE", "1.5")
+    width, tau = crease_constants()
+    assert width == pytest.approx(0.5 * CREASE_WIDTH_PER_THICKNESS)
+    assert tau == pytest.approx(1.5 * LOAD_TIME_CONSTANT)
+    monkeypatch.setenv("PAPERWRAP_CREASE_TAU_SCALE", "-1")
+    with pytest.raises(ValueError, match="PAPERWRAP_CREASE_TAU_SCALE"):
+        crease_constants()
+    monkeypatch.setenv("PAPERWRAP_CREASE_TAU_SCALE", "fast")
+    with pytest.raises(ValueError, match="must be a number"):
+        crease_constants()
+
+
+def test_a_one_way_curl_is_springback_and_a_wave_is_a_wrinkle(pressing):
+    """Past a press's uncreased fold the flap curls one way: no wrinkle. A wave is one."""
+    from paperwrap.sim.paper_state import dihedral_angles
+
+    cell = PaperCell(CellConfig(material="medium", press_edge="top"), "press")
+    mon, patch = cell.monitor, cell.cm.patch
+    flat = patch.flat_positions
+    tri = patch.mesh.triangles[0]
+    n = np.cross(flat[tri[1]] - flat[tri[0]], flat[tri[2]] - flat[tri[0]])
+    n /= np.linalg.norm(n)
+    uv = patch.mesh.uv
+    # flat = p0 + u·û + v·v̂ exactly (the rest layout is a plane laid out by arc length)
+    A = np.column_stack([np.ones(len(uv)), uv])
+    p0, u_hat, v_hat = np.linalg.lstsq(A, flat, rcond=None)[0]
+    u, v = uv[:, :1], uv[:, 1:]
+    R = 0.03  # a one-way curl of 3 cm radius
+    curl = p0 + u * u_hat + R * np.sin(v / R) * v_hat + R * (1 - np.cos(v / R)) * n
+    wave = flat + 0.01 * np.sin(2 * np.pi * v / 0.06) * n
+    e, f = mon.edges[mon.wrinkle_edges], mon.flaps[mon.wrinkle_edges]
+    plain = float(np.degrees(np.sqrt(np.nanmean(dihedral_angles(curl, e, f) ** 2))))
+    assert plain > 12.0  # the plain RMS would call the curl a wrinkle
+    assert mon._dihedral_rms(curl) < 0.1 * plain
+    wave_plain = float(np.degrees(np.sqrt(np.nanmean(dihedral_angles(wave, e, f) ** 2))))
+    assert mon._dihedral_rms(wave) > 0.5 * wave_plain > 6.0

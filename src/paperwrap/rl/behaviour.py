@@ -112,6 +112,11 @@ def _rollout(subtask: str, paper: str, env_overrides: dict | None, steps: int) -
         obs_rows.append(obs)
         rewards.append(r)
         if term or trunc:
+            if term:
+                # Nothing acts on a terminated episode's last observation, and it is read after
+                # the release and lift-off: on the thin pinch that transient moved by 6 obs units
+                # between two machines running the same code and library versions.
+                obs_rows.pop()
             ends.append([k, _OUTCOMES.index(info["outcome"])])
             episode += 1
             obs, _ = env.reset(seed=episode)
@@ -260,7 +265,8 @@ def _step_path_sources() -> str:
     for v in (mujoco.__version__, np.__version__, numba.__version__, sys.version):
         h.update(v.encode())
     h.update(os.environ.get("PAPERWRAP_CONTROL", "").encode())
-    h.update(os.environ.get("PAPERWRAP_CREASE", "").encode())
+    for var in ("PAPERWRAP_CREASE", "PAPERWRAP_CREASE_WIDTH_SCALE", "PAPERWRAP_CREASE_TAU_SCALE"):
+        h.update(os.environ.get(var, "").encode())
     return h.hexdigest()
 
 

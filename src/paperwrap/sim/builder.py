@@ -38,6 +38,7 @@ GRASP_STIFFNESS = 1e6  # direct solref stiffness of the grasp and hold constrain
 GRASP_DAMPING = 2e3
 PAD_HALF = (0.004, 0.010, 0.0125)  # pad half sizes: thickness, width, height [m]
 PAD_WIDTH = 2 * PAD_HALF[1]  # m, width over which a pad pinches the sheet
+GRIPPER_KP = 3000.0  # N/m, the fingers' position servo
 FINGER_MASS = 0.05  # kg per finger (part of the 1.06 kg hand)
 
 # Tool orientation used by every scene: tool z down, fingers closing along world y.
@@ -246,7 +247,7 @@ def _add_hand(spec: mujoco.MjSpec, link6: mujoco.MjsBody, cfg: CellConfig) -> No
             name=f"grip_{side}", target=f"finger_{side}", trntype=mujoco.mjtTrn.mjTRN_JOINT
         )
         # Finger opening command in metres (0 = closed); grip force limited like the Hand-E.
-        act.set_to_position(kp=3000.0, dampratio=1.0)
+        act.set_to_position(kp=GRIPPER_KP, dampratio=1.0)
         act.forcerange = [-cfg.robot.grip_force, cfg.robot.grip_force]
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.ctrlrange = [0.0, FINGER_STROKE]

@@ -31,12 +31,15 @@ class ContactForces:
         elem: np.ndarray,
         pos: np.ndarray,
         normal: np.ndarray,
+        direction: np.ndarray | None = None,
     ) -> None:
         self.geom = geom  # (n, 2) geom ids, -1 for the sheet's side
         self.vert = vert  # (n, 2) flex vertex ids
         self.elem = elem  # (n, 2) flex element (triangle) ids
         self.pos = pos  # (n, 3) contact points, world
         self.normal = normal  # (n,) normal force, >= 0
+        # (n, 3) unit contact normals, pointing from the first geom (side 0) to the second
+        self.direction = np.zeros((len(normal), 3)) if direction is None else direction
 
     @property
     def sheet_side(self) -> np.ndarray:
@@ -70,7 +73,12 @@ def contact_forces(model: mujoco.MjModel, data: mujoco.MjData) -> ContactForces:
     a = adr[live]
     normal = cum[a + rows] - cum[a]
     return ContactForces(
-        con.geom[:n][live], con.vert[:n][live], con.elem[:n][live], con.pos[:n][live], normal
+        con.geom[:n][live],
+        con.vert[:n][live],
+        con.elem[:n][live],
+        con.pos[:n][live],
+        normal,
+        con.frame[:n][live][:, :3],
     )
 
 

@@ -50,6 +50,7 @@ __all__ = [
     "CREASE_MODELS",
     "CREASE_WIDTH_PER_THICKNESS",
     "LOAD_TIME_CONSTANT",
+    "crease_constants",
     "crease_fraction",
     "crease_model",
     "full_crease_load",
@@ -80,6 +81,23 @@ def crease_model() -> str:
             "only where the tool presses the fold line"
         )
     return model
+
+
+def crease_constants() -> tuple[float, float]:
+    """(crease width per thickness, load time constant [s]) as the cell uses them: the values
+    above, times $PAPERWRAP_CREASE_WIDTH_SCALE and $PAPERWRAP_CREASE_TAU_SCALE (default 1; for
+    the sensitivity study, scripts/crease_sensitivity.py)."""
+    scales = []
+    for var in ("PAPERWRAP_CREASE_WIDTH_SCALE", "PAPERWRAP_CREASE_TAU_SCALE"):
+        text = os.environ.get(var, "1")
+        try:
+            k = float(text)
+        except ValueError:
+            raise ValueError(f"{var} must be a number, got {text!r}") from None
+        if not 0.1 <= k <= 10.0:
+            raise ValueError(f"{var} = {k} is outside 0.1-10 (a scale of the nominal constant)")
+        scales.append(k)
+    return CREASE_WIDTH_PER_THICKNESS * scales[0], LOAD_TIME_CONSTANT * scales[1]
 
 
 def onset_line_load(mat: PaperMaterial, width_per_t: float = CREASE_WIDTH_PER_THICKNESS) -> float:

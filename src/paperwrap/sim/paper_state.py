@@ -27,8 +27,7 @@ import numpy as np
 from paperwrap.config import CellConfig
 from paperwrap.sim.contacts import contact_forces
 from paperwrap.sim.crease import (
-    CREASE_WIDTH_PER_THICKNESS,
-    LOAD_TIME_CONSTANT,
+    crease_constants,
     crease_fraction,
     crease_model,
     point_segment_distance,
@@ -177,8 +176,7 @@ class PaperMonitor:
         self.crease_edges = np.flatnonzero(interior & (np.abs(ev - fold_v) <= reach))
         row = np.flatnonzero(np.isclose(v, fold_v))
         self.fold_verts = row[np.argsort(mesh.uv[row, 0])]
-        self.crease_width_per_t = CREASE_WIDTH_PER_THICKNESS
-        self.load_time_constant = LOAD_TIME_CONSTANT
+        self.crease_width_per_t, self.load_time_constant = crease_constants()
         self._dt = float(model.opt.timestep)
         self._tool: tuple | None = None
         self.pressing = crease_model() == "pressing"
@@ -251,9 +249,16 @@ class PaperMonitor:
                 near = d_fold <= zone
                 if near.any():
                     length = self._contact_length(data, pads, fv[-1] - fv[0])
-                    q = float(force[near].sum()) / length
                     if self.patch.kind == "pinch":
-                        q /= 2.0  # squeezed from both sides: each side carries the load
+                        # Squeezed from both sides: each side carries the load.
+                        q = float(force[near].sum()) / (2.0 * length)
+                    else:
+                        # A press loads the fold with the net force the tool puts on it: a
+                        # vertex caught between the shut pads is squeezed, not pressed, and
+                        # its two contacts cancel.
+                        side = np.where(is_tool[hit, 0], 1.0, -1.0)[near]
+                        net = (side * force[near]) @ cf.direction[hit][near]
+                        q = float(np.linalg.norm(net)) / length
                     e = self.edges[self.crease_edges]
                     d_hinge = point_segment_distance(pos[near], x[e[:, 0]], x[e[:, 1]])
                     loaded = (d_hinge <= zone).any(axis=0)
@@ -332,10 +337,36 @@ class PaperMonitor:
     def _dihedral_rms(self, x: np.ndarray) -> float:
         if len(self.wrinkle_edges) == 0:
             return 0.0
+        if self.pressing and self.patch.kind != "fold":
+            # A fold holds its flap's end on the face, so a one-way bulge there is slack; past a
+            # press's uncreased fold the flap springs off its face one way, which is no wrinkle.
+            return self._waviness_deg(x)
         if self._compiled:
             return self._dihedral(x, *self._wrinkle_hinges)
         ang = dihedral_angles(x, self.edges[self.wrinkle_edges], self.flaps[self.wrinkle_edges])
         return float(np.degrees(np.sqrt(np.nanmean(ang**2))))
+
+    def _waviness_deg(self, x: np.ndarray) -> float:
+        """Two-signed RMS of the flap's hinge angles [deg]: √2 · min(RMS of the upward bends,
+        RMS of the downward ones), signed on the mesh's consistent orientation.
+
+        A wrinkle is a wave, bent both ways; an uncreased flap springing off its face curls
+        one way (under the pressing crease model a thick flap does so over 20-30° per coarse
+        hinge), which is springback and reads ~0 here. For a symmetric wave this equals the
+        plain RMS, so the 12° threshold means the same.
+        """
+        e = self.edges[self.wrinkle_edges]
+        f = self.flaps[self.wrinkle_edges]
+        a, b, c, d = x[e[:, 0]], x[e[:, 1]], x[f[:, 0]], x[f[:, 1]]
+        axis = b - a
+        n1 = np.cross(axis, c - a)
+        n2 = np.cross(d - a, axis)
+        ang = dihedral_angles(x, e, f)
+        sign = np.sign(np.einsum("ij,ij->i", np.cross(n1, n2), axis))
+        signed = np.nan_to_num(ang) * sign
+        up = np.sqrt(np.mean(np.maximum(signed, 0.0) ** 2))
+        down = np.sqrt(np.mean(np.maximum(-signed, 0.0) ** 2))
+        return float(np.degrees(math.sqrt(2.0) * min(up, down)))
 
     def _standoff_rms(self, x: np.ndarray) -> float:
         if len(self.face_verts) == 0 or self.patch.kind == "pinch":
