@@ -303,7 +303,8 @@ def test_physics_blow_up_ends_the_episode_cleanly(fold_env):
 
 
 def test_task_frame_fallbacks(fold_env):
-    box = fold_env.cell_cfg.box  # this episode's box (its pose is drawn per seed)
+    # The box as the controller knows it: this episode's estimate (envs/variation.py).
+    box = fold_env.plan_cfg.box
     edge = np.array([0.0, -box.size[1] / 2, box.size[2]])
     # FT: across the top edge, away from it, whatever the offset along it.
     p = box.to_world(edge + np.array([0.05, -0.03, 0.04]))
@@ -345,9 +346,11 @@ def test_vertical_face_presses(subtask, normal):
         box = env.cell_cfg.scene_box
         n = cell.cm.patch.face_normal
         np.testing.assert_allclose(n, box.rotation @ np.array(normal, float), atol=1e-12)
-        np.testing.assert_allclose(env._fallback_direction(np.zeros(3)), -n)
+        # The controller and the plan know the face by the box estimate (envs/variation.py).
+        n_est = env.plan_cfg.scene_box.rotation @ np.array(normal, float)
+        np.testing.assert_allclose(env._fallback_direction(np.zeros(3)), -n_est, atol=1e-12)
         tool_z = env.path.orientation[:, 2]
-        assert tool_z @ -n == pytest.approx(np.cos(np.pi / 4), abs=1e-9)  # 45° into the face
+        assert tool_z @ -n_est == pytest.approx(np.cos(np.pi / 4), abs=1e-9)  # 45° into it
         patch = cell.cm.patch
         assert patch.held.any() and patch.pinned.any()  # held end, pinned start
         # The held end and the pinned start lie on either side of the crease line (the edge).
@@ -444,7 +447,9 @@ def test_press_starts_touching_the_sheet(subtask):
     from paperwrap.sim.scene import press_frame
     from paperwrap.sim.scripted import TOUCH_FORCE, press_normal_force
 
-    env = PaperWrapEnv(subtask=subtask)
+    # The true face, the sensor zeroed exactly: the variation's touch-down (on the estimate,
+    # with an F/T bias) is tests/envs/test_variation.py's.
+    env = PaperWrapEnv(subtask=subtask, config={"variation": {"scale": 0.0}})
     try:
         env.reset(seed=3)
         cell = env.cell

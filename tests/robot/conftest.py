@@ -4,8 +4,12 @@ import pytest
 from paperwrap.envs import PaperWrapEnv
 from paperwrap.robot.doubles import sim_backend_factory
 
-# F/T noise off on both sides (the backend's filter never adds noise); the box stays put.
-ENV_CFG = {"randomization": {"box_shift": 0.0, "box_yaw": 0.0, "ft_noise": False}}
+# F/T noise off on both sides (the backend's filter never adds noise); the box stays put; no
+# variation (a backend's env applies none: the real cell brings its own, envs/variation.py).
+ENV_CFG = {
+    "randomization": {"box_shift": 0.0, "box_yaw": 0.0, "ft_noise": False},
+    "variation": {"scale": 0.0},
+}
 # A fixed action that completes FT-1 on the cell (success in 118 steps with seed 3).
 ACTION = np.zeros(13, np.float32)
 ACTION[:6] = 0.3

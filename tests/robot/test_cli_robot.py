@@ -17,9 +17,20 @@ def test_robot_check_measures_and_stores_the_calibration(tmp_path):
     assert "F/T sign +1" in res.output
 
 
+def _stale_override() -> list[str]:
+    """The committed policy matches this tree, unless a behaviour change marked it stale
+    (scripts/mark_stale.py) before its retrain: then it runs with the override."""
+    from paperwrap.rl.evaluate import default_policy_dir
+    from paperwrap.rl.policy_file import load_policy
+    from paperwrap.rl.stale import stale_reason
+
+    meta = load_policy(default_policy_dir() / "FT-stage2" / "policy.pt").meta
+    return ["--allow-mismatch"] if stale_reason(meta) else []
+
+
 def test_robot_run_one_episode_json(tmp_path):
     args = ["robot", "run", "--ip", "sim", "--subtask", "FT-1", "--json", "--out", str(tmp_path)]
-    res = CliRunner().invoke(app, args)  # the committed policy matches this tree
+    res = CliRunner().invoke(app, args + _stale_override())
     assert res.exit_code == 0, res.output
     last = json.loads(res.output.strip().splitlines()[-1])
     assert set(last) == {"backend", "subtask", "outcome", "steps", "faults"}
@@ -32,7 +43,7 @@ def test_robot_run_one_episode_json(tmp_path):
 
 def test_robot_run_dry_run_sends_nothing(tmp_path):
     args = ["robot", "run", "--ip", "sim", "--dry-run", "--json"]
-    res = CliRunner().invoke(app, [*args, "--out", str(tmp_path)])
+    res = CliRunner().invoke(app, [*args, "--out", str(tmp_path), *_stale_override()])
     assert res.exit_code == 0, res.output
     lines = res.output.splitlines()
     servo = [x for x in lines if x.startswith("would send servoJ(")]

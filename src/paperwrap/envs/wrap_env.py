@@ -14,6 +14,7 @@ read off it (paperwrap.envs.outcome).
 from __future__ import annotations
 
 import dataclasses
+from collections import deque
 from collections.abc import Callable
 from typing import Any, ClassVar
 
@@ -22,6 +23,7 @@ import numpy as np
 
 from paperwrap.backend import BackendFault, CellBackend
 from paperwrap.config import CellConfig, load_cell_config
+from paperwrap.config.cell import yaw_rotation
 from paperwrap.config.env import EnvConfig
 from paperwrap.config.phases import PHASE_OF_KIND
 from paperwrap.control import HybridController, Phase, SafetyCode, SafetyLog, pose_error
@@ -38,16 +40,27 @@ from paperwrap.envs.nominal import NominalSource, make_nominal
 from paperwrap.envs.outcome import Outcome, classify
 from paperwrap.envs.reward import step_reward
 from paperwrap.envs.subtasks import DEFAULT_SUBTASK, subtask_scene
+from paperwrap.envs.variation import (
+    EpisodeVariation,
+    PlanModel,
+    box_estimate_bound,
+    check_variation,
+    draw_variation,
+    estimated_cell_config,
+    variation_rng,
+)
 from paperwrap.kinematics.ur3e import rotation_error
 from paperwrap.sim import TOOL, PaperCell, PhysicsBlowUp, tool_down_pose
 from paperwrap.sim.builder import FINGER_STROKE
 from paperwrap.sim.chain import chained_sheet
 from paperwrap.sim.scene import press_frame
 from paperwrap.sim.scripted import (
+    TOUCH_FORCE,
     ScriptedParams,
     min_jerk,
     nominal_path,
     pinch_preamble,
+    press_normal_force,
     press_touch_down,
 )
 
@@ -130,7 +143,13 @@ class PaperWrapEnv(gym.Env):
         self.cell_cfg = cell_cfg
         self._base_cell_cfg = cell_cfg  # the configured cell; each episode draws around it
         self._nominal_stiffness: tuple | None = None
+        self._nominal_masses: tuple | None = None
         self.episode_draws: dict = {}
+        # The variation the planner cannot see (issue 26, envs/variation.py): on the simulated
+        # cell only (a backend's real cell brings its own).
+        self.variation: EpisodeVariation | None = None
+        self.plan_cfg = cell_cfg  # the cell as the plan believes it (the estimate)
+        self._actuate: _Actuator | None = None
         self.nominal = make_nominal(nominal)
         self.actions = ActionMap(self.cfg)
         self.controller = HybridController(max_linear_speed=self.cfg.max_linear_speed)
@@ -157,6 +176,8 @@ class PaperWrapEnv(gym.Env):
                     "and randomization.box_yaw to 0"
                 )
             self.backend = backend if isinstance(backend, CellBackend) else backend(self.cell)
+        else:
+            check_variation(self.cfg.variation, cell_cfg)
         # Whether the simulated cell is the world the backend acts in (itself or a test double):
         # then the sheet's state is there to read; on hardware an operator labels the outcome.
         self._sim_world = self.backend.simulated_world() is self.cell
@@ -167,11 +188,23 @@ class PaperWrapEnv(gym.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
-        sheet = self._randomize_cell()
+        var_cfg = self.cfg.variation
+        var_on = self._backend_is_cell and var_cfg.active
+        if not var_on:
+            var_cfg = var_cfg.model_copy(update={"scale": 0.0})
+        rng = variation_rng(self.np_random) if var_on else None
+        v = draw_variation(var_cfg, rng, self.dt, self._base_cell_cfg.paper.thickness)
+        self.variation = v
+        sheet = self._randomize_cell(v)
         cell = self.cell
         if self._backend_is_cell:  # the cell may have been rebuilt at the drawn box pose
             self.backend = cell
         cell.reset(seed=int(self.np_random.integers(2**31)), sheet=sheet)
+        if any(v.ft_bias):
+            # The zero is off by the sensor's precision: the settled reading carries the bias.
+            b = np.asarray(v.ft_bias)
+            cell.ft.bias[:3] -= b
+            cell.ft.filtered[:3] += b
         self.fault = None
         if self.backend is not cell:
             self._backend_start()
@@ -184,23 +217,39 @@ class PaperWrapEnv(gym.Env):
             if q is not None:
                 self._move_to(q, 0.3)
         bk = self.backend
+        # The plan, the touch-down, the pinch closure and the nominal path work on the estimate
+        # of the cell; the arm acts on (and the outcome is judged on) the truth.
+        if v.estimate_exact:
+            plan, self.plan_cfg = cell, self.cell_cfg
+        else:
+            self.plan_cfg = estimated_cell_config(self.cell_cfg, v)
+            plan = PlanModel(self.plan_cfg, self.kind, cell.has_paper)
+        # Another backend (the robot, its doubles) moves the arm; so does the cell itself
+        # when the plan is the estimate.
+        act_on = None if (bk is cell and plan is cell) else bk
         if self.kind == "pinch":
-            # Another backend (the robot, its doubles) moves the arm: the press finds the face
-            # by force there.
-            pinch_preamble(cell, opening=0.0, backend=None if bk is cell else bk)
+            pinch_preamble(plan, opening=0.0, backend=act_on)
         elif self.kind == "press" and cell.has_paper:
             # The press starts at touch, as the fold starts holding the edge: an approach
-            # through free air under force control only winds the force loop up.
-            press_touch_down(cell, backend=None if bk is cell else bk)
-        self.path = nominal_path(
-            cell,
-            ScriptedParams(
-                lateral_offset=self.cfg.nominal_lateral_offset,
-                reach_offset=self.cfg.nominal_reach_offset,
-            ),
-            start=bk.tcp_pose()[:3, 3] if self.kind == "press" else None,
+            # through free air under force control only winds the force loop up. Under the
+            # variation it approaches the estimated face and finds the real one by force,
+            # against the reading before the descent (the guarded move's tare).
+            if var_on:
+                f0 = press_normal_force(plan, act_on)
+                search = 0.0 if plan is cell else box_estimate_bound(var_cfg, self.cell_cfg)
+                press_touch_down(plan, TOUCH_FORCE + f0, backend=act_on, search=search)
+            else:
+                press_touch_down(cell, backend=act_on)
+        params = ScriptedParams(
+            lateral_offset=self.cfg.nominal_lateral_offset,
+            reach_offset=self.cfg.nominal_reach_offset,
         )
+        start = bk.tcp_pose()[:3, 3] if self.kind == "press" else None
+        self.path = nominal_path(plan, params, start=start)
         self.path = dataclasses.replace(self.path, subtask=self.subtask)
+        truth = self.path if plan is cell else nominal_path(cell, params, start=start)
+        self._goal, self._orientation = truth.goal, truth.orientation  # judged on these
+        self._actuate = _Actuator.of(v, cell) if var_on else None
         self._task_frame = self._task_frame_6d()
         self.nominal.reset(self.path, self.cell_cfg.physics.policy_dt, self.cfg.n_il)
         self.safety.reset()
@@ -218,7 +267,7 @@ class PaperWrapEnv(gym.Env):
         self._outcome = None
         self.backend.wrench_mean()  # start the policy-step average afresh
         info = self._info(SafetyCode.OK, np.zeros(3), np.zeros(6))
-        info["randomization"] = dict(self.episode_draws)
+        info["randomization"] = {**self.episode_draws, **v.info()}
         return self._observation(np.zeros(6)), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -234,10 +283,13 @@ class PaperWrapEnv(gym.Env):
         f_err_sum = np.zeros(6)
         blew_up = False
         loop, record = self.loop, self.safety.record
+        act = self._actuate
         if bk is cell:  # the simulated cell: its sensor frame (a view) and filtered reading
             R_ft = cell.data.site_xmat[cell.cm.ft_site].reshape(3, 3)
             ft = cell.ft
             wrench = lambda: ft.filtered  # noqa: E731
+            if act is not None and act.ft_queue is not None:
+                wrench = lambda: act.delayed_reading(ft.filtered)  # noqa: E731
         else:  # another backend gives the reading in the world
             R_ft = _EYE3
             wrench = bk.applied_wrench
@@ -248,6 +300,8 @@ class PaperWrapEnv(gym.Env):
             )  # fmt: skip
             f_err_sum += f_err
             record(code)
+            if act is not None:
+                q = act.command(q)
             if q is not None:
                 bk.command_joints(q)
             try:
@@ -266,8 +320,9 @@ class PaperWrapEnv(gym.Env):
         wrench = bk.wrench_mean()
         f_err_mean = f_err_sum / self.substeps
         T = bk.tcp_pose()
-        goal_err = float(np.linalg.norm(self.path.goal - T[:3, 3]))
-        rot_err = rotation_error(self.path.orientation, T[:3, :3])
+        # Judged on the truth: the goal of the path planned on the true cell.
+        goal_err = float(np.linalg.norm(self._goal - T[:3, 3]))
+        rot_err = rotation_error(self._orientation, T[:3, :3])
         reached = goal_err < self.cfg.position_tolerance and rot_err < self.cfg.rotation_tolerance
         done_path = self.t * self.cell_cfg.physics.policy_dt >= self.path.duration
         force_stop = float(np.linalg.norm(wrench[:3])) > self.cfg.f_max
@@ -303,13 +358,16 @@ class PaperWrapEnv(gym.Env):
         return obs, float(reward), bool(terminated), bool(truncated), info
 
     # ------------------------------------------------------------------ helpers
-    def _randomize_cell(self):
-        """Draw this episode's box pose and material spread (EnvConfig.randomization).
+    def _randomize_cell(self, v: EpisodeVariation):
+        """Draw this episode's box pose and material spread (EnvConfig.randomization), and
+        apply the variation's grammage and thickness (``v``).
 
         The box is moved by rebuilding the cell (≈ 20–50 ms) with the drawn pose; the chained
         start sheet moves rigidly with it. The material spread scales the compiled membrane and
         bending stiffness (both ∝ E) and the tear threshold (∝ strength) of the nominal paper,
-        which keeps the calibration of the nominal material (sim/calibration.py) valid.
+        which keeps the calibration of the nominal material (sim/calibration.py) valid. The
+        thickness scales the membrane stiffness (∝ t), the bending stiffness (∝ t³) and the
+        tear threshold (strength per width ∝ t); the grammage the vertex masses.
         Returns the start sheet for this episode.
         """
         rnd = self.cfg.randomization
@@ -346,9 +404,11 @@ class PaperWrapEnv(gym.Env):
                     float(mon.tear_threshold),
                 )
             stiff, bend, tear = self._nominal_stiffness
-            m.flex_stiffness[:] = stiff * e_scale
-            m.flex_bending[:] = bend * e_scale
-            mon.tear_threshold = tear * strength_scale
+            ts = v.thickness_scale
+            m.flex_stiffness[:] = stiff * e_scale * ts
+            m.flex_bending[:] = bend * e_scale * ts**3
+            mon.tear_threshold = tear * strength_scale * ts
+            self._scale_sheet_mass(v.grammage_scale)
         self.episode_draws = {
             "box_shift_m": shift.tolist(),
             "box_yaw_rad": dyaw,
@@ -356,6 +416,22 @@ class PaperWrapEnv(gym.Env):
             "strength_scale": float(strength_scale),
         }
         return sheet
+
+    def _scale_sheet_mass(self, scale: float) -> None:
+        """Vertex masses of the sheet × ``scale`` (the grammage draw), from the built ones."""
+        m = self.cell.model
+        ids = m.flex_vertbodyid[m.flex_vertadr[0] : m.flex_vertadr[0] + m.flex_vertnum[0]]
+        if self._nominal_masses is None or self._nominal_masses[0] is not m:
+            self._nominal_masses = (m, ids, m.body_mass[ids].copy())
+        _m, ids, mass = self._nominal_masses
+        if scale != 1.0 or not np.array_equal(m.body_mass[ids], mass):
+            m.body_mass[ids] = mass * scale
+
+    def _face_normal(self) -> np.ndarray:
+        """World normal of the pressed face as the plan believes it (the estimate's yaw)."""
+        n = self.cell.cm.patch.face_normal
+        dyaw = self.variation.box_yaw if self.variation is not None else 0.0
+        return yaw_rotation(dyaw) @ n if dyaw else n
 
     def _fallback_direction(self, p_c: np.ndarray) -> np.ndarray:
         """Task-frame force direction when planes P and Q are undefined.
@@ -365,12 +441,13 @@ class PaperWrapEnv(gym.Env):
         face for CT1-1/3 and CT1-5..8).
         """
         if self.phase is Phase.CT1:
-            return -self.cell.cm.patch.face_normal  # into the pressed face
+            return -self._face_normal()  # into the pressed face
         return pull_direction(p_c, *self._top_edge())
 
     def _top_edge(self) -> tuple[np.ndarray, np.ndarray]:
-        """A point of the top edge the fold goes over, and the edge's direction (world)."""
-        box = self.cell_cfg.scene_box
+        """A point of the top edge the fold goes over, and the edge's direction (world), on
+        the estimate of the box."""
+        box = self.plan_cfg.scene_box
         edge = box.to_world(np.array([0.0, -box.size[1] / 2, box.size[2]]))
         return edge, box.rotation[:, 0].copy()
 
@@ -383,7 +460,7 @@ class PaperWrapEnv(gym.Env):
         else:
             mode = MODE_NONE
         edge, along = self._top_edge()
-        face = -self.cell.cm.patch.face_normal if self.phase is Phase.CT1 else np.zeros(3)
+        face = -self._face_normal() if self.phase is Phase.CT1 else np.zeros(3)
         return InnerLoopSpec(
             mode=mode,
             task_frame=self._task_frame,
@@ -404,10 +481,10 @@ class PaperWrapEnv(gym.Env):
         it (sim.scene.PressFrame); fold and pinch: the presented box's frame, x along the top
         edge being wrapped, z up.
         """
-        box = self.cell.cfg.scene_box
+        box = self.plan_cfg.scene_box  # the controller knows the box by its estimate
         R = box.rotation
         if self.kind == "press":
-            R = R @ press_frame(self.cell.cfg).R
+            R = R @ press_frame(self.plan_cfg).R
         B = np.zeros((6, 6))
         B[:3, :3] = B[3:, 3:] = R
         return B
@@ -522,7 +599,7 @@ class PaperWrapEnv(gym.Env):
             H = self.cell_cfg.scene_box.size[2]
             fold_held = (
                 cell.grasp_active()
-                and float(np.linalg.norm(edge - self.path.goal)) < 0.02
+                and float(np.linalg.norm(edge - self._goal)) < 0.02
                 and edge[2] > H - 0.002
             )
         try:
@@ -567,3 +644,47 @@ class PaperWrapEnv(gym.Env):
         if self.backend is not self.cell:
             self.backend.close()
         self.cell.close()
+
+
+class _Actuator:
+    """The servo and the sensor of the real cell between the control loop and the arm: the
+    UR3e's repeatability (a static offset of every joint command), the servo's command delay
+    and the F/T reading's delay, in whole physics steps (envs/variation.py)."""
+
+    def __init__(self, dq: np.ndarray, delay: int, ft_delay: int) -> None:
+        self.dq = dq
+        # Until the first delayed command arrives the servo holds the last one (None: none new).
+        self.queue: deque | None = deque([None] * delay) if delay > 0 else None
+        self.ft_queue: deque | None = None
+        if ft_delay > 0:
+            self.ft_queue = deque([np.zeros(6)] * ft_delay, maxlen=ft_delay + 1)
+
+    @classmethod
+    def of(cls, v: EpisodeVariation, cell: PaperCell) -> _Actuator | None:
+        """The actuator of draw ``v`` on ``cell`` (where the arm is now), or None when the
+        draw has no offset and no delays."""
+        if not any(v.repeatability) and v.command_delay_steps == 0 and v.ft_delay_steps == 0:
+            return None
+        q0 = cell.arm_q()
+        dq = np.zeros(6)
+        if any(v.repeatability):
+            T = cell.tcp_pose()
+            T[:3, 3] += np.asarray(v.repeatability)
+            q1 = cell.ik(T, q0)
+            if q1 is not None:
+                dq = q1 - q0
+        return cls(dq, v.command_delay_steps, v.ft_delay_steps)
+
+    def command(self, q: np.ndarray | None) -> np.ndarray | None:
+        """The joint command that reaches the servo this physics step (None: none new)."""
+        if q is not None:
+            q = q + self.dq
+        if self.queue is None:
+            return q
+        self.queue.append(q)
+        return self.queue.popleft()
+
+    def delayed_reading(self, filtered: np.ndarray) -> np.ndarray:
+        """The F/T reading of ``ft_delay`` physics steps ago."""
+        self.ft_queue.append(filtered.copy())
+        return self.ft_queue[0]

@@ -430,7 +430,13 @@ def pinch_preamble(cell, opening: float = 0.0, backend=None) -> None:
         bk.step(1)
 
 
-def press_touch_down(cell, touch_force: float = TOUCH_FORCE, backend=None) -> float:
+def press_touch_down(
+    cell,
+    touch_force: float = TOUCH_FORCE,
+    backend=None,
+    *,
+    search: float = 0.0,
+) -> float:
     """Lower the press tool onto the sheet until it touches (press reset); returns the force.
 
     The contact phase of a press starts at touch, as the fold's starts with the edge in the
@@ -438,6 +444,8 @@ def press_touch_down(cell, touch_force: float = TOUCH_FORCE, backend=None) -> fl
     slowly over the last PRESS_SLOW_ZONE, and stops when the wrist reads ``touch_force`` into
     the face, or 2 mm below the nominal face height if it never does. ``backend``: move and
     read there (the robot: the real face is found by force); the geometry is the cell's model.
+    ``search`` [m]: how far the model's face may be from the real one (an estimate's error
+    bound): the slow zone starts that much higher and the search goes that much deeper.
     """
     bk = backend or cell
     frame, _x0, _x1, z_face, _z_start = _press_geometry(cell)
@@ -449,9 +457,10 @@ def press_touch_down(cell, touch_force: float = TOUCH_FORCE, backend=None) -> fl
     f_n = 0.0
     for _ in range(round(6.0 / dt)):  # at most 6 s
         f_n = press_normal_force(cell, backend)
-        if f_n >= touch_force or c[2] <= z_face - 0.002:
+        if f_n >= touch_force or c[2] <= z_face - 0.002 - search:
             break
-        speed = PRESS_FREE_AIR_SPEED if c[2] > z_face + PRESS_SLOW_ZONE else PRESS_APPROACH_SPEED
+        slow = c[2] <= z_face + PRESS_SLOW_ZONE + search
+        speed = PRESS_APPROACH_SPEED if slow else PRESS_FREE_AIR_SPEED
         c[2] -= speed * dt
         T[:3, 3] = box.to_world(frame.to_box(c))
         q_new = bk.ik(T, q)
