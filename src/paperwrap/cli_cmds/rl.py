@@ -218,6 +218,21 @@ def evaluate(
     ),
     sweep_runs: int = typer.Option(5, min=1, help="runs per level of the best_fixed sweep"),
     ablation: bool = typer.Option(False, help="the paper's Table IV on FT-1 and CT1-1"),
+    variation_table: bool = typer.Option(
+        False,
+        "--variation-table",
+        help="success against the variation's scale (issue 26) on FT-1 and CT1-1: trained, "
+        "best_fixed and position-only, 2 × --runs runs a cell, validation seeds",
+    ),
+    scales: str = typer.Option(
+        "0,0.5,1,2", help="--variation-table: the scales of the sourced ranges"
+    ),
+    allow_stale: bool = typer.Option(
+        False,
+        "--allow-stale",
+        help="--variation-table: evaluate policies marked stale (their behaviour changed since "
+        "training); the output says so",
+    ),
     workers: int = typer.Option(2, min=1, help="processes"),
     allow_mismatch: bool = typer.Option(False, help="evaluate policies whose hashes differ"),
     validation: bool = typer.Option(
@@ -248,6 +263,22 @@ def evaluate(
     )
 
     nominal = nominal or default_nominal()
+    if variation_table and (ablation or validation or test):
+        typer.echo(
+            "error: --variation-table reads the validation seeds on FT-1 and CT1-1: "
+            "without --ablation, --validation or --test",
+            err=True,
+        )
+        raise SystemExit(2)
+    if variation_table:
+        _variation_table(
+            policy_dir, scales, runs, nominal, sweep_json, sweep_runs, workers,
+            allow_mismatch, allow_stale, out, json_out,
+        )  # fmt: skip
+        return
+    if allow_stale:
+        typer.echo("error: --allow-stale applies to --variation-table only", err=True)
+        raise SystemExit(2)
     # The ablation's variants share one budget: they live apart from the Table I policies.
     pdir = policy_dir or (default_policy_dir() / "ablation" if ablation else default_policy_dir())
     sel = [p.strip() for p in phases.split(",") if p.strip()] if phases else None
@@ -311,3 +342,75 @@ def evaluate(
             typer.echo(f"trained {phase}: {subs} by {path}, the other subtasks by the phase's")
     if json_out:  # the issue's shape; per-subtask counts and sweep rows are in the file
         print(json.dumps({k: v for k, v in result.items() if not k.startswith("_")}))
+
+
+def _variation_table(
+    policy_dir: Path | None,
+    scales: str,
+    runs: int,
+    nominal: str,
+    sweep_json: Path | None,
+    sweep_runs: int,
+    workers: int,
+    allow_mismatch: bool,
+    allow_stale: bool,
+    out: Path,
+    json_out: bool,
+) -> None:
+    """`rl eval --variation-table`: success against the variation's scale (issue 26)."""
+    from rich.table import Table
+
+    from paperwrap.cli_cmds.console import table_console
+    from paperwrap.rl.evaluate import (
+        PolicyMismatch,
+        TableArgumentError,
+        default_policy_dir,
+        variation_table,
+    )
+
+    try:
+        levels = tuple(float(x) for x in scales.split(",") if x.strip())
+    except ValueError:
+        typer.echo(f"error: --scales must be comma-separated numbers, got {scales!r}", err=True)
+        raise SystemExit(2) from None
+    try:
+        result = variation_table(
+            policy_dir or default_policy_dir(),
+            scales=levels,
+            runs=runs * 2,
+            nominal=nominal,
+            sweep_json=sweep_json,
+            sweep_runs=sweep_runs,
+            workers=workers,
+            allow_mismatch=allow_mismatch,
+            allow_stale=allow_stale,
+        )
+    except (PolicyMismatch, FileNotFoundError, TableArgumentError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise SystemExit(2) from None
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "variation_table.json").write_text(json.dumps(result, indent=2))
+    stale = result.get("stale") or {}
+    title = "success against the variation's scale"
+    if stale:
+        title += " — STALE POLICIES (--allow-stale): not a result"
+    table = Table(title=title)
+    for col in ("subtask", "setting", *(f"×{s:g}" for s in result["scales"])):
+        table.add_column(col)
+    cells: dict = {}
+    for r in result["rows"]:
+        cells.setdefault((r["subtask"], r["setting"]), {})[r["scale"]] = r
+    for (sub, setting), by in cells.items():
+        table.add_row(
+            sub,
+            setting,
+            *(f"{by[s]['success']}/{by[s]['runs']}" if s in by else "" for s in result["scales"]),
+        )
+    table_console().print(table)
+    for path, why in stale.items():
+        typer.echo(f"WARNING: stale policy evaluated (--allow-stale): {path}: {why}")
+    if json_out:
+        line = {"scales": result["scales"], "rows": result["rows"]}
+        if stale:
+            line["stale"] = sorted(stale)  # the policies behind these rows are stale
+        print(json.dumps(line))

@@ -36,6 +36,9 @@ from paperwrap.rl.stale import stale_reason
 __all__ = [
     "ABLATION_PHASES",
     "PAPER_TABLE_I",
+    "VARIATION_SCALES",
+    "VARIATION_SETTINGS",
+    "VARIATION_SUBTASKS",
     "PolicyMismatch",
     "TableArgumentError",
     "ablation_table",
@@ -44,6 +47,7 @@ __all__ = [
     "evaluate_table",
     "machine",
     "render_table",
+    "variation_table",
     "wilson",
 ]
 
@@ -188,14 +192,16 @@ def _worker_init() -> None:
 
 
 # ---------------------------------------------------------------------- policies
-def _checked(path: Path, allow_mismatch: bool) -> dict:
+def _checked(path: Path, allow_mismatch: bool, allow_stale: bool = False) -> dict:
     from paperwrap.rl.policy_file import load_policy
 
     meta = load_policy(path).meta
     overrides = meta.get("env_overrides", {})
     stale = stale_reason(meta)
-    if stale and not allow_mismatch:  # marked when the behaviour changed (rl.stale)
+    if stale and not (allow_mismatch or allow_stale):  # marked when behaviour changed (rl.stale)
         raise PolicyMismatch(f"policy {path} is {stale}, or pass --allow-mismatch")
+    if stale:
+        return meta  # allowed stale: its hashes are known to differ
     current = config_hashes(meta["paper"], meta["nominal"], overrides)
     if not allow_mismatch:
         check_hashes(
@@ -523,3 +529,101 @@ def render_table(result: dict):
                 f"{PAPER_TABLE_I[phase]:.2f}" if name == "trained" else "",
             )
     return t
+
+
+# ---------------------------------------------------------------------- variation (issue 26)
+#: The variation table: the issue's scales of the sourced ranges, subtasks and settings.
+VARIATION_SCALES = (0.0, 0.5, 1.0, 2.0)
+VARIATION_SUBTASKS = ("FT-1", "CT1-1")
+VARIATION_SETTINGS = ("trained", "best_fixed", "position_only")
+
+
+def variation_table(
+    pdir: Path,
+    *,
+    scales: tuple[float, ...] = VARIATION_SCALES,
+    subtasks: tuple[str, ...] = VARIATION_SUBTASKS,
+    runs: int = 20,
+    nominal: str = "scripted",
+    sweep_json: Path | None = None,
+    sweep_runs: int = 5,
+    workers: int = 2,
+    allow_mismatch: bool = False,
+    allow_stale: bool = False,
+) -> dict:
+    """Success against the variation's scale (EnvConfig.variation.scale; issue 26) for the
+    trained stage-2 policy, best_fixed and the position-only ablation policy, on the validation
+    seeds; every setting meets the same seeds at every scale (a paired comparison).
+
+    ``pdir``: the Table I policies (the position-only policy from its ``ablation/`` folder).
+    ``allow_stale``: evaluate policies marked stale (rl.stale) anyway; the result says so.
+    """
+    from paperwrap.envs import subtask_scene
+
+    for s in scales:
+        if not 0 <= s <= 4:
+            raise TableArgumentError(f"variation scale {s} outside [0, 4]")
+    phases = {}
+    for sub in subtasks:
+        phase = {"fold": "FT", "press": "CT1", "pinch": "CT2"}[subtask_scene(sub).kind]
+        if phase == "CT2":
+            raise TableArgumentError(f"{sub}: the variation table covers FT and CT1 subtasks")
+        phases[sub] = phase
+    seed0 = seeds.seed_range("validation")
+    stale: dict[str, str] = {}
+    actors: dict[tuple[str, str], object] = {}
+    for sub, phase in phases.items():
+        trained = _policy_path(pdir, phase, 2, "medium")
+        trained = subtask_policies(trained).get(sub, trained)
+        pos_only = _policy_path(Path(pdir) / "ablation", phase, 2, "medium", "-position-only")
+        for name, path in (("trained", trained), ("position_only", pos_only)):
+            if not path.exists():
+                raise FileNotFoundError(f"no {path} for the {name} setting of {sub}")
+            meta = _checked(path, allow_mismatch, allow_stale)
+            why = stale_reason(meta)
+            if why:
+                stale[str(path)] = why
+            actors[(sub, name)] = str(path)
+        const, _row = best_fixed_action(phase, "medium", sweep_json, sweep_runs, workers)
+        actors[(sub, "best_fixed")] = const
+    jobs, keys = [], []
+    for scale in scales:
+        for sub, phase in phases.items():
+            si = phase_subtasks(phase).index(sub)
+            for name in VARIATION_SETTINGS:
+                spec = EnvSpec(
+                    phase=phase,
+                    paper="medium",
+                    with_paper=True,
+                    nominal=nominal,
+                    env_overrides={"variation": {"scale": float(scale)}},
+                )
+                for r in range(runs):
+                    jobs.append(
+                        (_spec_items(spec), sub, trial_seed(seed0, si, r), actors[sub, name])
+                    )
+                    keys.append((sub, float(scale), name))
+    results = _run_jobs(jobs, workers)
+    grouped: dict = {}
+    for key, (outcome, *_rest) in zip(keys, results, strict=True):
+        grouped.setdefault(key, []).append(outcome)
+    rows = [
+        {
+            "subtask": sub,
+            "scale": scale,
+            "setting": name,
+            "runs": len(outs),
+            "success": sum(o == "success" for o in outs),
+        }
+        for (sub, scale, name), outs in grouped.items()
+    ]
+    return {
+        "scales": [float(s) for s in scales],
+        "rows": rows,
+        "stale": stale,
+        "_details": {
+            "counts": {f"{k[0]}/{k[1]}/{k[2]}": _counts(v) for k, v in grouped.items()},
+            "nominal": nominal,
+            "machine": machine(),
+        },
+    }
