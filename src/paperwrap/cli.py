@@ -402,10 +402,33 @@ def plan(
 def show_config(
     material: str = typer.Option("medium", help="paper: thin, medium, thick"),
     config: Path | None = typer.Option(None, help="JSON file with cell settings"),
+    variation: bool = typer.Option(
+        False,
+        "--variation",
+        help="print instead every draw an episode makes (what, range, source, on), as JSON",
+    ),
+    scale: float = typer.Option(
+        1.0, help="--variation: the variation's scale (0 off, 1 the sourced ranges)"
+    ),
 ) -> None:
-    """Print the resolved cell configuration as JSON (all keys, with defaults)."""
+    """Print the resolved cell configuration as JSON (all keys, with defaults); with
+    --variation, the table of the episode draws (docs/envs.md, "Variation")."""
     cfg = _cell_config(material, config)
-    typer.echo(cfg.model_dump_json(indent=2))
+    if not variation:
+        typer.echo(cfg.model_dump_json(indent=2))
+        return
+    from pydantic import ValidationError
+
+    from paperwrap.config.env import EnvConfig, draws_table
+    from paperwrap.envs.variation import check_variation
+
+    try:
+        env = EnvConfig(variation={"scale": scale})
+        check_variation(env.variation, cfg)
+    except (ValidationError, ValueError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise SystemExit(2) from None
+    typer.echo(json.dumps({"scale": scale, "draws": draws_table(env)}, indent=2))
 
 
 def main() -> None:

@@ -94,3 +94,26 @@ def test_plan_for_an_impossible_sheet_is_a_clear_error(tmp_path):
     proc = _run_with_config(tmp_path, "plan", {"sheet": {"size": [0.40, 0.50]}})
     assert proc.returncode == 2
     assert "sheet.size[1]" in proc.stderr
+
+
+def test_config_variation_shows_every_draw_with_its_source():
+    from paperwrap.config.env import VARIATION_DRAWS
+
+    result = runner.invoke(app, ["config", "--variation", "--scale", "0.5"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.output)
+    rows = {d["draw"]: d for d in data["draws"]}
+    assert {f"variation.{n}" for n in VARIATION_DRAWS} <= set(rows)
+    assert {"randomization.box_shift", "randomization.material_spread"} <= set(rows)
+    for name, row in rows.items():
+        assert row["source"] and row["on"] == (row["in_effect"] > 0)
+        if row["estimate"]:  # a range without a published number says so
+            assert "estimate" in row["source"], name
+        if name.startswith("variation."):
+            assert row["in_effect"] == 0.5 * row["range"]
+    assert not rows["variation.ft_bias"]["estimate"]  # the ±2 N precision has a source
+
+
+def test_config_variation_refuses_a_box_estimate_beyond_the_sheet():
+    result = runner.invoke(app, ["config", "--variation", "--scale", "3"])
+    assert result.exit_code == 2 and "sheet's margin of 15.0 mm" in result.output
