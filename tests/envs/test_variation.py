@@ -221,3 +221,29 @@ def test_a_box_estimate_off_by_more_than_the_sheet_margin_is_refused():
 def test_a_thickness_spread_past_half_the_paper_is_refused():
     with pytest.raises(ValueError, match=r"variation\.thickness: .* half the paper's thickness"):
         PaperWrapEnv("fold", material="thin", config={"variation": {"thickness": 0.04e-3}})
+
+
+def test_the_press_starts_over_the_face_where_the_estimate_puts_it():
+    """The cell's reset puts the arm over the true face; under the estimate the press moves
+    over the estimated one first, so its offset from the edge is the estimate's."""
+    from paperwrap.sim.scene import press_frame
+    from paperwrap.sim.scripted import PRESS_EDGE_OFFSET
+
+    cfg = {**_only(box_position=0.004), "randomization": {"start_noise": 0.0}}
+    env = PaperWrapEnv(subtask="CT1-2", config=cfg)
+    try:
+        for seed in range(6, 20):  # a seed whose error lies across the face (world y)
+            env.reset(seed=seed)
+            if abs(env.variation.box_position[1]) > 1.5e-3:
+                break
+        p = env.cell.tcp_pose()[:3, 3]
+
+        def offset(cell_cfg):
+            frame = press_frame(cell_cfg)
+            return frame.to_canonical(cell_cfg.scene_box.to_local(p))[1]
+
+        assert abs(env.variation.box_position[1]) > 1.5e-3
+        assert offset(env.plan_cfg) == pytest.approx(PRESS_EDGE_OFFSET, abs=5e-4)
+        assert abs(offset(env.cell_cfg) - PRESS_EDGE_OFFSET) > 1e-3
+    finally:
+        env.close()

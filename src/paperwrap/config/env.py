@@ -12,6 +12,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from paperwrap.config.materials import GRAMMAGE_TOLERANCE, THICKNESS_TOLERANCE
+
 __all__ = [
     "VARIATION_DRAWS",
     "ActionRanges",
@@ -188,8 +190,8 @@ class VariationConfig(_Strict):
     repeatability: float = 0.03e-3  # m: UR3e ±0.03 mm (ISO 9283)
     command_latency: float = 0.02  # s: one RTDE cycle + part of a 0.03 s lookahead, estimate
     ft_delay: float = 0.01  # s: one physics step, estimate
-    grammage: float = 0.05  # relative: ±5 % (GPO JCP A70)
-    thickness: float = 0.012e-3  # m: ±0.011-0.013 mm (GPO JCP A70 / D10)
+    grammage: float = GRAMMAGE_TOLERANCE  # relative: ±5 % (GPO JCP A70; config/materials.py)
+    thickness: float = THICKNESS_TOLERANCE  # m: ±0.012 mm (GPO JCP A70 / D10; materials.py)
 
     @model_validator(mode="after")
     def _ranges(self) -> VariationConfig:

@@ -24,7 +24,23 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-__all__ = ["MATERIAL_PRESETS", "PaperMaterial", "resolve_material"]
+__all__ = [
+    "GRAMMAGE_TOLERANCE",
+    "MATERIAL_PRESETS",
+    "THICKNESS_TOLERANCE",
+    "PaperMaterial",
+    "resolve_material",
+]
+
+# Batch-to-batch spread of a paper within its specification, drawn per episode around the preset
+# (EnvConfig.variation, issue 26; docs/notes/2026-12-20-force-physics-sources.md §7):
+# grammage ±5 % of nominal ("5 pct tolerance", US GPO paper specification JCP A70; the
+# Blossary's "nominal weight");
+GRAMMAGE_TOLERANCE = 0.05
+# thickness ±0.011–0.013 mm on 60–90 g/m² offset and writing paper (GPO JCP A70 / D10), the
+# middle taken. Modulus and strength spread by RandomizationConfig.material_spread (±5 %; the
+# tensile-strength CoV within a roll is 3–8 % per test series, from memory).
+THICKNESS_TOLERANCE = 0.012e-3  # m
 
 
 class PaperMaterial(BaseModel):

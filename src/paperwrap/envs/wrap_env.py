@@ -62,6 +62,7 @@ from paperwrap.sim.scripted import (
     pinch_preamble,
     press_normal_force,
     press_touch_down,
+    start_pose,
 )
 
 __all__ = ["KIND_PHASE", "OBS_DIM", "PaperWrapEnv"]
@@ -208,15 +209,6 @@ class PaperWrapEnv(gym.Env):
         self.fault = None
         if self.backend is not cell:
             self._backend_start()
-        noise = self.cfg.randomization.start_noise
-        if noise > 0:
-            # Start-pose noise: a few millimetres, as a real trial never starts exactly there.
-            T = cell.start_tcp()
-            T[:3, 3] += self.np_random.uniform(-noise, noise, 3) * np.array([1.0, 1.0, 0.3])
-            q = cell.ik(T, cell.arm_q())
-            if q is not None:
-                self._move_to(q, 0.3)
-        bk = self.backend
         # The plan, the touch-down, the pinch closure and the nominal path work on the estimate
         # of the cell; the arm acts on (and the outcome is judged on) the truth.
         if v.estimate_exact:
@@ -224,6 +216,20 @@ class PaperWrapEnv(gym.Env):
         else:
             self.plan_cfg = estimated_cell_config(self.cell_cfg, v)
             plan = PlanModel(self.plan_cfg, self.kind, cell.has_paper)
+        # A press starts above the face where the estimate puts it (the cell's reset placed the
+        # arm over the true one); the fold's start holds the real edge, the pinch's closure
+        # goes to the estimate from wherever the arm is.
+        plan_start = self.kind == "press" and plan is not cell
+        noise = self.cfg.randomization.start_noise
+        if noise > 0 or plan_start:
+            # Start-pose noise: a few millimetres, as a real trial never starts exactly there.
+            T = start_pose(plan) if plan_start else cell.start_tcp()
+            if noise > 0:
+                T[:3, 3] += self.np_random.uniform(-noise, noise, 3) * np.array([1.0, 1.0, 0.3])
+            q = cell.ik(T, cell.arm_q())
+            if q is not None:
+                self._move_to(q, 0.3)
+        bk = self.backend
         # Another backend (the robot, its doubles) moves the arm; so does the cell itself
         # when the plan is the estimate.
         act_on = None if (bk is cell and plan is cell) else bk
