@@ -157,3 +157,16 @@ def test_a_one_way_curl_is_springback_and_a_wave_is_a_wrinkle(pressing):
     assert mon._dihedral_rms(curl) < 0.1 * plain
     wave_plain = float(np.degrees(np.sqrt(np.nanmean(dihedral_angles(wave, e, f) ** 2))))
     assert mon._dihedral_rms(wave) > 0.5 * wave_plain > 6.0
+
+
+def test_a_chained_sheet_is_kept_per_crease_model(monkeypatch):
+    """A sheet chained under one crease model must not be reused under the other."""
+    from paperwrap.sim import chain
+    from paperwrap.sim.scripted import ScriptedParams
+
+    cfg = CellConfig(material="medium")
+    geometric = chain._key(cfg, "press", ScriptedParams(), 0)
+    monkeypatch.setenv("PAPERWRAP_CREASE", "pressing")
+    assert chain._key(cfg, "press", ScriptedParams(), 0) != geometric
+    monkeypatch.setenv("PAPERWRAP_CREASE_WIDTH_SCALE", "1.5")
+    assert chain._key(cfg, "press", ScriptedParams(), 0) != geometric

@@ -24,7 +24,10 @@ __all__ = ["PREDECESSOR", "cache_dir", "chained_sheet"]
 
 # The scene whose end state a scene starts from (scenes that share one mesh).
 PREDECESSOR = {"press": "fold"}
-_CODE_FILES = ("builder.py", "scene.py", "mesh.py", "cell.py", "scripted.py", "paper_state.py")
+_CODE_FILES = (
+    "builder.py", "scene.py", "mesh.py", "cell.py", "scripted.py", "paper_state.py", "crease.py",
+    "contacts.py", "membrane.py",
+)  # fmt: skip
 
 
 def cache_dir() -> Path:
@@ -43,8 +46,13 @@ def _code_digest() -> str:
 
 
 def _key(cfg: CellConfig, kind: str, params: ScriptedParams, seed: int) -> str:
+    from paperwrap.sim.crease import crease_constants, crease_model
+
+    # The crease model is chosen by the environment ($PAPERWRAP_CREASE and its scales), not
+    # the config: a sheet chained under one model is not the other's.
+    physics = repr((crease_model(), crease_constants()))
     h = hashlib.sha256()
-    for part in (cfg.model_dump_json(), kind, repr(params), str(seed), _code_digest()):
+    for part in (cfg.model_dump_json(), kind, repr(params), str(seed), _code_digest(), physics):
         h.update(part.encode())
     return h.hexdigest()[:24]
 
