@@ -2,6 +2,7 @@
 
     python scripts/train_policies.py [--root runs/rl-committed] [--nominal il] [--scale 1.0]
                                      [--phases FT,CT1,CT2] [--skip-ablation] [--reuse-stage1]
+                                     [--resume]
 
 The paper's stages for each phase (1: no paper, 2: medium, 3: thin and thick), then the Table IV
 ablation variants. Every run but the ablation's is followed by `paperwrap rl select`: the
@@ -13,7 +14,11 @@ top-edge policies in one process, SUBTASK_POLICIES), with the paper's budgets (s
 / 30k CT1 / 30k CT2, stage 2: 40k / 30k / 30k, stage 3: 20k per paper); about 3 h on two
 cores (FT and CT2 77 min, CT1 40 min, the top-edge policies about 50 min), selections
 included.
-Each policy, its learning curves and its force-tracking plot are copied to
+``--resume`` (what `paperwrap reproduce --train` passes) goes on where an interrupted retrain
+stopped: a run with a ``summary.json`` is finished and kept, one with ``checkpoints/last`` goes
+on from there (`rl train --resume`), and a finished selection (``selection.json``) is kept.
+Each policy, its learning curves, its force-tracking plot and its ``episodes.csv`` (the
+learning curves' data, which `paperwrap reproduce` redraws) are copied to
 src/paperwrap/data/policies/ (ablation/ for Table IV), and each folder's README lists the exact
 command, the budget and the hashes the policy stored.
 """
@@ -41,7 +46,10 @@ STEPS = {"FT": (50000, 40000, 20000), "CT1": (30000, 30000, 20000), "CT2": (3000
 STAGE1_CHECKPOINT_EVERY = 3000
 STAGE1_SELECT_RUNS = 5
 # Stage 2 holds the actor for its first 5k steps (rl.config.STAGE2_CRITIC_WARMUP): 4k after it.
-ABLATION_STEPS = 9000
+# Table IV's variants fine-tune for the paper's 20k steps and are selected on the validation
+# seeds like every other stage 2 (earlier sets: 9k steps, unselected). Only RL uses the linear
+# nominal throughout: its own stage 1 (LINEAR_STAGE1) included.
+ABLATION_STEPS = 20000
 # Subtask policies (`rl train --subtasks`, served in Tables I and II by `rl eval` in place of the
 # phase policy there): tag, subtasks, options that replace COMMON's in both stages, and those of
 # stage 2 alone. Each is a stage 2 from the phase's selected stage 1, at the phase's stage-2
@@ -83,14 +91,36 @@ def _train(args: list[str]) -> dict:
     return _cli(["rl", "train", *args])
 
 
+RESUME = False  # --resume: keep finished runs and selections, go on from checkpoints
+
+
 def _select(run: Path, runs: int = 10) -> int:
     """Install the run's best snapshot on the validation seeds (`rl select`); its step."""
+    if RESUME and (run / "selection.json").exists():
+        return int(json.loads((run / "selection.json").read_text())["selected"])
     return int(_cli(["rl", "select", str(run), "--runs", str(runs), "--json"])["selected"])
+
+
+def _train_run(args: list[str], run: Path) -> Path:
+    """`rl train ARGS` into ``run``; with --resume a finished run is kept and an interrupted
+    one goes on from its last checkpoint. The run dir."""
+    if RESUME and (run / "summary.json").exists() and (run / "policy.pt").exists():
+        print(f"= {run}: finished, kept (--resume)", flush=True)
+        return run
+    if RESUME and (run / "checkpoints" / "last").exists():
+        args = [*args, "--resume"]
+    return Path(_train(args).get("run_dir", run))
 
 
 def _copy(run: Path, dest: Path) -> dict:
     dest.mkdir(parents=True, exist_ok=True)
-    for name in ("policy.pt", "learning_curves.png", "force_tracking.png", "selection.json"):
+    for name in (
+        "policy.pt",
+        "learning_curves.png",
+        "force_tracking.png",
+        "selection.json",
+        "episodes.csv",
+    ):
         if (run / name).exists():
             shutil.copy2(run / name, dest / name)
     return json.loads((run / "config.json").read_text())
@@ -137,7 +167,14 @@ def main() -> None:
         action="store_true",
         help="keep a finished <root>/<phase>-stage1 run instead of training it again",
     )
+    ap.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep finished runs and selections, go on from an interrupted run's checkpoint",
+    )
     a = ap.parse_args()
+    global RESUME
+    RESUME = a.resume
     root = a.root
     head = (
         "| policy | options | steps | nominal | hashes (physics / env / il) |\n"
@@ -157,7 +194,7 @@ def main() -> None:
                 opts += ["--checkpoint-every", str(STAGE1_CHECKPOINT_EVERY)]
             run = root / name
             if not (a.reuse_stage1 and stage == 1 and (run / "policy.pt").exists()):
-                run = Path(_train(opts).get("run_dir", run))
+                run = _train_run(opts, run)
             budget = str(steps)
             if stage == 1:  # scored on paper before hand-over (fixed force constants applied)
                 budget += f" (step {_select(run, STAGE1_SELECT_RUNS)} selected on paper)"
@@ -170,7 +207,7 @@ def main() -> None:
             opts = _with(opts, {**flags, **stage2_flags})
             opts += ["--init-from", str(root / f"{phase}-stage1" / "policy.pt")]
             opts += ["--out", str(root / name)]
-            run = Path(_train(opts).get("run_dir", root / name))
+            run = _train_run(opts, root / name)
             budget = f"{s2} (step {_select(run)} selected)"
             rows.append(_row(name, opts, budget, _copy(run, DEST / name)))
             for paper in ("thin", "thick"):  # its stage 3, from it, as the phase's from its
@@ -178,24 +215,33 @@ def main() -> None:
                 opts = _with([*base, "--stage", "3", "--paper", paper, "--steps", str(s3)], flags)
                 opts += ["--subtasks", subtasks, "--init-from", str(run / "policy.pt")]
                 opts += ["--out", str(root / name3)]
-                run3 = Path(_train(opts).get("run_dir", root / name3))
+                run3 = _train_run(opts, root / name3)
                 budget = f"{s3} (step {_select(run3)} selected)"
                 rows.append(_row(name3, opts, budget, _copy(run3, DEST / name3)))
         if a.skip_ablation or phase == "CT2":
             continue
         stage1 = root / f"{phase}-stage1" / "policy.pt"
         n = max(1, round(ABLATION_STEPS * a.scale))
-        for suffix, extra in (
-            ("", ["--nominal", a.nominal]),
-            ("-linear", ["--nominal", "linear"]),
-            ("-position-only", ["--nominal", a.nominal, "--position-only"]),
+        # Only RL's own stage 1, under the linear nominal, at the phase's stage-1 budget.
+        lin1 = root / "ablation" / f"{phase}-stage1-linear"
+        opts = [*COMMON, "--stage", "1", "--steps", str(s1), "--phase", phase]
+        opts += ["--nominal", "linear", "--checkpoint-every", str(STAGE1_CHECKPOINT_EVERY)]
+        opts += ["--out", str(lin1)]
+        lin1 = _train_run(opts, lin1)
+        budget = f"{s1} (step {_select(lin1, STAGE1_SELECT_RUNS)} selected on paper)"
+        abl_rows.append(
+            _row(f"{phase}-stage1-linear", opts, budget, _copy(lin1, DEST / "ablation" / lin1.name))
+        )
+        for suffix, extra, init in (
+            ("-linear", ["--nominal", "linear"], lin1 / "policy.pt"),
+            ("-position-only", ["--nominal", a.nominal, "--position-only"], stage1),
         ):
             name = f"{phase}-stage2{suffix}"
             opts = [*COMMON, "--stage", "2", "--steps", str(n), "--phase", phase, *extra]
-            opts += ["--init-from", str(stage1), "--out", str(root / "ablation" / name)]
-            summary = _train(opts)
-            run = Path(summary.get("run_dir", root / "ablation" / name))
-            abl_rows.append(_row(name, opts, n, _copy(run, DEST / "ablation" / name)))
+            opts += ["--init-from", str(init), "--out", str(root / "ablation" / name)]
+            run = _train_run(opts, root / "ablation" / name)
+            budget = f"{n} (step {_select(run)} selected)"
+            abl_rows.append(_row(name, opts, budget, _copy(run, DEST / "ablation" / name)))
     cmd = "`python -m paperwrap.cli rl train` followed by the options listed"
     (DEST / "README.md").write_text(
         "# Committed policies\n\nTrained by `python scripts/train_policies.py` (seed 0, one Ray "
@@ -212,7 +258,9 @@ def main() -> None:
         (DEST / "ablation").mkdir(parents=True, exist_ok=True)
         (DEST / "ablation" / "README.md").write_text(
             "# Committed ablation policies (Table IV)\n\nThe same budget of stage 2 on the medium "
-            "paper for each variant, all from the phase's stage-1 policy, trained by "
+            "paper for each variant, each selected on the validation seeds: only position control "
+            "from the phase's stage-1 policy, only RL from its own stage 1 under the linear "
+            "nominal (IL + RL is the Table I policy), trained by "
             f"`python scripts/train_policies.py`: each is {cmd}. `rl eval --ablation` loads "
             f"them from here by default.\n\n{head}\n"
             + "\n".join(_merged(DEST / "ablation" / "README.md", abl_rows))

@@ -20,6 +20,7 @@ SCENES = ("fold", "press", "pinch")
 # Sub-command groups (each module imports its heavy dependencies lazily, inside the commands).
 from paperwrap.cli_cmds import demos as _demos_cmd  # noqa: E402
 from paperwrap.cli_cmds import il as _il_cmd  # noqa: E402
+from paperwrap.cli_cmds import reproduce as _reproduce_cmd  # noqa: E402
 from paperwrap.cli_cmds import rl as _rl_cmd  # noqa: E402
 from paperwrap.cli_cmds import robot as _robot_cmd  # noqa: E402
 
@@ -27,6 +28,9 @@ app.add_typer(_demos_cmd.app, name="demos")
 app.add_typer(_il_cmd.app, name="il")
 app.add_typer(_rl_cmd.app, name="rl")
 app.add_typer(_robot_cmd.app, name="robot")
+app.command("reproduce")(_reproduce_cmd.reproduce)
+app.command("freeze")(_reproduce_cmd.freeze)
+app.command("render-docs")(_reproduce_cmd.render_docs)
 
 
 def _cell_config(material: str, config: Path | None):

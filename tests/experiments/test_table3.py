@@ -1,0 +1,62 @@
+"""Table III with teeth: held-out boxes in both directions, and leaks refused."""
+
+import numpy as np
+import pytest
+
+from paperwrap.demos.paths import DEFAULT_BOX
+from paperwrap.experiments.table3 import (
+    HELD_OUT,
+    MARGIN,
+    LeakyModel,
+    excluded,
+    held_out_boxes,
+    leaks,
+    run_table3,
+)
+
+
+@pytest.mark.parametrize(("cond", "dim", "r"), [("length", 0, 0.08), ("width", 1, 0.08),
+                                                ("height", 2, 0.04)])  # fmt: skip
+def test_varied_rows_reach_both_ends_of_the_range(cond, dim, r):
+    boxes = held_out_boxes(cond, 20, seed=3)
+    off = np.array([b["size"][dim] - DEFAULT_BOX[dim] for b in boxes])
+    assert (off < 0).sum() == 10 and (off > 0).sum() == 10
+    assert np.all(np.abs(off) >= HELD_OUT[0] * r - 1e-12) and np.all(np.abs(off) <= r + 1e-12)
+    others = [k for k in range(3) if k != dim]
+    assert all(b["size"][k] == DEFAULT_BOX[k] for b in boxes for k in others)
+
+
+def test_default_row_runs_over_seeded_placements():
+    boxes = held_out_boxes("default", 20, seed=1)
+    assert len({b["shift"] for b in boxes}) == 20
+    assert all(b["size"] == DEFAULT_BOX for b in boxes)
+
+
+def test_leaks_are_counted_in_the_varied_dimension():
+    boxes = held_out_boxes("length", 4, seed=0)
+    far = [[DEFAULT_BOX[0], 0.0, 0.0]]  # the default length: > 6 cm from every test box
+    assert leaks("length", boxes, far) == 0
+    near = [[boxes[-1]["size"][0] + 0.5 * MARGIN, 9.0, 9.0]]  # other dimensions do not count
+    assert leaks("length", boxes[-1:], near) == 1
+    assert leaks("length", boxes[:2], near) == 0  # the boxes below the default are far from it
+    lo, hi = excluded(0)
+    assert lo == pytest.approx(0.8 * 0.08 - MARGIN) and hi == pytest.approx(0.08 + MARGIN)
+
+
+def test_a_model_trained_on_test_boxes_is_refused():
+    class Model:
+        def __init__(self):
+            self.meta = {"train_boxes": [b["size"] for b in held_out_boxes("width", 2, 5202)]}
+
+    with pytest.raises(LeakyModel, match="within 1 cm"):
+        run_table3(Model(), boxes=2)
+
+
+def test_committed_model_leaks():
+    """The committed IL nets were trained on boxes spread over the whole range: the held-out
+    table refuses them until the IL retrain draws its demos outside the bands."""
+    from paperwrap.il.model import ILModel
+
+    model = ILModel.load(None)
+    with pytest.raises(LeakyModel, match="retrain it"):
+        run_table3(model, boxes=20)
