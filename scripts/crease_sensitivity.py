@@ -54,7 +54,7 @@ def main() -> None:
         width, tau = crease_constants()
         rows = run_sweep(
             subtasks, list(PAPERS), len(F_R), args.runs, [0.0], workers=args.workers,
-            f_r_levels=list(F_R), progress=False,
+            f_r_levels=list(F_R), progress=False, variation_scale=0.0,
         )  # fmt: skip
         for w in premise_windows(rows):
             w = {"setting": name, "crease_width_per_t": width, "load_time_constant": tau, **w}

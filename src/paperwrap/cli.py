@@ -308,6 +308,7 @@ def _premise_sweep(papers: str, workers: int, out: Path, json_out: bool) -> None
         [0.0, sw.PREMISE_MISALIGNMENT_MM],
         force_gains=[sw.PREMISE_GAIN],
         kp_fixed=sw.PREMISE_GAIN,
+        variation_scale=0.0,  # the physics alone (what the planner cannot see: issue 26)
         f_r_levels=list(sw.PREMISE_F_R),
         offset_subtasks=("FT-1",),
         workers=workers,

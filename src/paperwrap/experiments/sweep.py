@@ -93,9 +93,13 @@ def _episode(args: tuple) -> dict:
     """
     subtask, paper, level, offset, seed, kp_axis, kf = args[:7]
     kp_fixed = args[7] if len(args) > 7 else KP_FIXED
+    variation = args[8] if len(args) > 8 else None
     from paperwrap.envs import PaperWrapEnv
 
-    env = PaperWrapEnv(subtask=subtask, material=paper, config={"nominal_lateral_offset": offset})
+    config: dict = {"nominal_lateral_offset": offset}
+    if variation is not None:
+        config["variation"] = {"scale": variation}
+    env = PaperWrapEnv(subtask=subtask, material=paper, config=config)
     try:
         env.reset(seed=seed)
         cell = env.cell
@@ -166,8 +170,12 @@ def run_sweep(
     f_r_levels: list[float] | None = None,
     kp_fixed: float = KP_FIXED,
     offset_subtasks: tuple[str, ...] | None = None,
+    variation_scale: float | None = None,
 ) -> list[SweepRow]:
     """All combinations; returns one row per (subtask, paper, level, offset, force gain).
+
+    ``variation_scale``: the environments' EnvConfig.variation.scale (None: its default; the
+    premise sweep uses 0, the paper's physics without what the planner cannot see).
 
     ``f_r_levels``: target forces [N] in place of ``levels`` evenly spaced ones (CT2 keeps
     ``levels`` over its kp scale). ``offset_subtasks``: the fold subtasks that also run the
@@ -206,7 +214,7 @@ def run_sweep(
                     for off in offs:
                         for r in range(runs):
                             job = (subtask, paper, float(level), off / 1e3, seed + r, kp_axis,
-                                   kf, kp_fixed)  # fmt: skip
+                                   kf, kp_fixed, variation_scale)  # fmt: skip
                             jobs.append(job)
                             keys.append((subtask, paper, float(level), off, float(kf)))
     # Spawned workers: a caller may hold torch's thread pool, which a forked child can deadlock on.
