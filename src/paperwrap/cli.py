@@ -156,6 +156,11 @@ def demo(
         )
     console.print(table)
     console.print(f"videos and PNGs in {out}/")
+    from paperwrap.rl.stale import committed_stale_summary
+
+    stale = committed_stale_summary()
+    if stale:
+        console.print(stale)
     if json_out:
         print(json.dumps(summary))
 
