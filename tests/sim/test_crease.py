@@ -170,3 +170,31 @@ def test_a_chained_sheet_is_kept_per_crease_model(monkeypatch):
     assert chain._key(cfg, "press", ScriptedParams(), 0) != geometric
     monkeypatch.setenv("PAPERWRAP_CREASE_WIDTH_SCALE", "1.5")
     assert chain._key(cfg, "press", ScriptedParams(), 0) != geometric
+
+
+def test_the_compiled_line_load_gate_and_waviness_reproduce_the_reference(pressing, monkeypatch):
+    """PAPERWRAP_CONTROL=python runs the numpy reference of sim/sheet_kernels' ports."""
+    from paperwrap.envs import PaperWrapEnv
+
+    runs = {}
+    for path in ("python", "compiled"):
+        monkeypatch.setenv("PAPERWRAP_CONTROL", path)
+        env = PaperWrapEnv(subtask="CT1-5", material="medium", config={"variation": {"scale": 0}})
+        env.reset(seed=1000)
+        a = np.zeros(env.action_space.shape, dtype=np.float32)
+        a[12] = 2.0 * 6.0 / env.cfg.f_max - 1.0
+        loads = []
+        for _ in range(30):
+            *_, term, trunc, _info = env.step(a)
+            loads.append(env.cell.monitor.line_load)
+            if term or trunc:
+                break
+        mon = env.cell.monitor
+        x = env.cell.data.flexvert_xpos
+        runs[path] = (np.array(loads), env.cell.data.plastic.copy(), mon._dihedral_rms(x))
+        env.close()
+    (lp, pp, wp), (lc, pc, wc) = runs["python"], runs["compiled"]
+    assert lp.max() > 100.0  # the press does load its fold line
+    np.testing.assert_allclose(lc, lp, rtol=1e-8, atol=1e-6)
+    np.testing.assert_allclose(pc, pp, rtol=1e-8, atol=1e-6)
+    assert wc == pytest.approx(wp, rel=1e-8, abs=1e-9)

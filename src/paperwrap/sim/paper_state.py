@@ -180,12 +180,20 @@ class PaperMonitor:
         self._dt = float(model.opt.timestep)
         self._tool: tuple | None = None
         self.pressing = crease_model() == "pressing"
+        self._phi = np.ones(len(self.edges))  # the gate's crease fraction per hinge (1 = free)
+        self._loaded = np.zeros(len(self.crease_edges), dtype=np.bool_)
+        if self._compiled:
+            from paperwrap.sim import sheet_kernels
+
+            self._kernels = sheet_kernels
         self.reset()
 
     def attach_tool(self, tool_geoms: np.ndarray, pad_geoms: np.ndarray, zone: float) -> None:
         """The geoms that press the fold line (their contacts load it), the pad boxes whose
         extent along the fold is the contact length, and the crease zone's half-width [m]."""
         self._tool = (np.asarray(tool_geoms), np.asarray(pad_geoms), float(zone))
+        self._is_tool = np.zeros(self.model.ngeom, dtype=np.bool_)
+        self._is_tool[np.asarray(tool_geoms)] = True
 
     def reset(self) -> None:
         n = len(self.crease_edges)
@@ -214,6 +222,13 @@ class PaperMonitor:
             self._update_line_load(data)
         sl = slice(self.bend_adr, self.bend_adr + len(self.edges))
         after = data.plastic[sl]
+        if self._compiled:  # the same gate in one loop, in place on MuJoCo's plastic state
+            if len(self.crease_edges):
+                self._phi[self.crease_edges] = crease_fraction(
+                    self.crease_load_max, self.mat, self.crease_width_per_t
+                )
+            self._kernels.gate_plastic(before, after, self._phi)
+            return
         changed = after != before
         if not changed.any():
             return
@@ -238,7 +253,19 @@ class PaperMonitor:
         x = data.flexvert_xpos
         q = 0.0
         loaded = np.zeros(len(self.crease_edges), dtype=bool)
-        if data.ncon:
+        if data.ncon and self._compiled:
+            n, con = data.ncon, data.contact
+            fv = x[self.fold_verts]
+            e = self.edges[self.crease_edges]
+            force = self._kernels.fold_line_force(
+                con.geom[:n], con.pos[:n], con.frame[:n], con.efc_address[:n], con.dim[:n],
+                data.efc_force, self._is_tool, fv, x[e[:, 0]], x[e[:, 1]], zone,
+                self.patch.kind == "pinch", self._loaded,
+            )  # fmt: skip
+            if force > 0.0:
+                q = force / self._contact_length(data, pads, fv[-1] - fv[0])
+                loaded = self._loaded
+        elif data.ncon:
             cf = contact_forces(self.model, data)
             is_tool = np.isin(cf.geom, tool)
             hit = is_tool[:, 0] ^ is_tool[:, 1]
@@ -340,6 +367,8 @@ class PaperMonitor:
         if self.pressing and self.patch.kind != "fold":
             # A fold holds its flap's end on the face, so a one-way bulge there is slack; past a
             # press's uncreased fold the flap springs off its face one way, which is no wrinkle.
+            if self._compiled:
+                return self._kernels.waviness_deg(x, *self._wrinkle_hinges)
             return self._waviness_deg(x)
         if self._compiled:
             return self._dihedral(x, *self._wrinkle_hinges)

@@ -14,7 +14,13 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["tension_and_strain"]
+__all__ = [
+    "dihedral_rms_deg",
+    "fold_line_force",
+    "gate_plastic",
+    "tension_and_strain",
+    "waviness_deg",
+]
 
 
 @njit(cache=True)
@@ -84,3 +90,112 @@ def dihedral_rms_deg(x, e0, e1, f0, f1) -> float:
         ang = math.acos(min(1.0, max(-1.0, cos)))
         acc += ang * ang
     return math.degrees(math.sqrt(acc / n))
+
+
+@njit(cache=True)
+def _point_segment_distance(px, py, pz, a, b) -> float:
+    abx, aby, abz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    apx, apy, apz = px - a[0], py - a[1], pz - a[2]
+    den = abx * abx + aby * aby + abz * abz
+    s = (apx * abx + apy * aby + apz * abz) / max(den, 1e-30)
+    s = min(1.0, max(0.0, s))
+    dx, dy, dz = px - (a[0] + s * abx), py - (a[1] + s * aby), pz - (a[2] + s * abz)
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(cache=True)
+def fold_line_force(
+    geom, pos, frame, efc_address, dim, efc_force, is_tool, fold, hinge_a, hinge_b, zone, pinch,
+    loaded,
+) -> float:  # fmt: skip
+    """The force [N] the tool puts on the fold line, and (in ``loaded``) the crease hinges it
+    bears on: the port of ``PaperMonitor._update_line_load``'s contact read.
+
+    Tool contacts (one side a geom with ``is_tool``, the other not) within ``zone`` of the
+    ``fold`` polyline count: a press, the norm of their net force on the tool; a pinch, half
+    the sum of their normal forces (squeezed from both sides). ``loaded[j]`` is set where a
+    counted contact lies within ``zone`` of hinge j (segment hinge_a[j]-hinge_b[j]).
+    """
+    nx = ny = nz = 0.0
+    total = 0.0
+    ntool = is_tool.shape[0]
+    for j in range(loaded.shape[0]):
+        loaded[j] = False
+    for i in range(geom.shape[0]):
+        adr = efc_address[i]
+        if adr < 0:
+            continue
+        g0, g1 = geom[i, 0], geom[i, 1]
+        t0 = 0 <= g0 < ntool and is_tool[g0]
+        t1 = 0 <= g1 < ntool and is_tool[g1]
+        if t0 == t1:
+            continue
+        px, py, pz = pos[i, 0], pos[i, 1], pos[i, 2]
+        d = 1e30
+        for s in range(fold.shape[0] - 1):
+            d = min(d, _point_segment_distance(px, py, pz, fold[s], fold[s + 1]))
+        if d > zone:
+            continue
+        rows = 2 * (dim[i] - 1) if dim[i] > 1 else 1
+        f = 0.0
+        for r in range(rows):
+            f += efc_force[adr + r]
+        side = 1.0 if t0 else -1.0
+        nx += side * f * frame[i, 0]
+        ny += side * f * frame[i, 1]
+        nz += side * f * frame[i, 2]
+        total += f
+        for j in range(loaded.shape[0]):
+            if not loaded[j]:
+                loaded[j] = _point_segment_distance(px, py, pz, hinge_a[j], hinge_b[j]) <= zone
+    if pinch:
+        return 0.5 * total
+    return math.sqrt(nx * nx + ny * ny + nz * nz)
+
+
+@njit(cache=True)
+def gate_plastic(before, after, phi) -> None:
+    """In place on ``after``: the crease gate of ``PaperMonitor.gate_plastic`` (new plastic
+    bend kept only up to ``phi`` of MuJoCo's value; reductions stand)."""
+    for j in range(after.shape[0]):
+        b, a = before[j], after[j]
+        if a == b:
+            continue
+        same = (a > 0.0) == (b > 0.0) or b == 0.0
+        if same:
+            if abs(a) > abs(b):
+                after[j] = math.copysign(max(abs(b), phi[j] * abs(a)), a)
+        else:
+            after[j] = math.copysign(phi[j] * abs(a), a)
+
+
+@njit(cache=True)
+def waviness_deg(x, e0, e1, f0, f1) -> float:
+    """√2 · min(RMS of the upward hinge bends, RMS of the downward ones) [deg]: the port of
+    ``PaperMonitor._waviness_deg``."""
+    n = e0.shape[0]
+    if n == 0:
+        return 0.0
+    up = down = 0.0
+    for j in range(n):
+        a, b, c, d = e0[j], e1[j], f0[j], f1[j]
+        ex, ey, ez = x[b, 0] - x[a, 0], x[b, 1] - x[a, 1], x[b, 2] - x[a, 2]
+        cx, cy, cz = x[c, 0] - x[a, 0], x[c, 1] - x[a, 1], x[c, 2] - x[a, 2]
+        dx, dy, dz = x[d, 0] - x[a, 0], x[d, 1] - x[a, 1], x[d, 2] - x[a, 2]
+        n1x, n1y, n1z = ey * cz - ez * cy, ez * cx - ex * cz, ex * cy - ey * cx
+        n2x, n2y, n2z = dy * ez - dz * ey, dz * ex - dx * ez, dx * ey - dy * ex
+        den = math.sqrt(n1x * n1x + n1y * n1y + n1z * n1z) * math.sqrt(
+            n2x * n2x + n2y * n2y + n2z * n2z
+        )
+        cos = (n1x * n2x + n1y * n2y + n1z * n2z) / max(den, 1e-30)
+        ang = math.acos(min(1.0, max(-1.0, cos)))
+        # sign of (n1 x n2) . e
+        sx = n1y * n2z - n1z * n2y
+        sy = n1z * n2x - n1x * n2z
+        sz = n1x * n2y - n1y * n2x
+        sg = sx * ex + sy * ey + sz * ez
+        if sg > 0.0:
+            up += ang * ang
+        elif sg < 0.0:
+            down += ang * ang
+    return math.degrees(math.sqrt(2.0) * min(math.sqrt(up / n), math.sqrt(down / n)))
