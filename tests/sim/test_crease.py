@@ -170,3 +170,44 @@ def test_a_chained_sheet_is_kept_per_crease_model(monkeypatch):
     assert chain._key(cfg, "press", ScriptedParams(), 0) != geometric
     monkeypatch.setenv("PAPERWRAP_CREASE_WIDTH_SCALE", "1.5")
     assert chain._key(cfg, "press", ScriptedParams(), 0) != geometric
+
+
+@pytest.mark.parametrize(("f_r", "outcome"), [(0.0, "no_crease"), (4.0, "success")])
+def test_bottom_edge_press_creases_only_when_pressed(pressing, f_r, outcome):
+    """CT1-1 on medium paper (physics alone): the stroke runs low enough that the fingertips
+    load the fold line, and the held end slides up the face, so a touch leaves no crease and
+    a 4 N press creases without tearing (before: 0 N/m on the fold line, tears from 4 N)."""
+    from paperwrap.envs import PaperWrapEnv
+
+    env = PaperWrapEnv(subtask="CT1-1", material="medium", config={"variation": {"scale": 0.0}})
+    env.reset(seed=1000)
+    a = np.zeros(env.action_space.shape, dtype=np.float32)
+    a[12] = 2.0 * f_r / env.cfg.f_max - 1.0
+    info = {}
+    for _ in range(env.cfg.max_steps):
+        *_, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
+    load = env.cell.monitor.crease_load_max.max()
+    env.close()
+    assert info["outcome"] == outcome
+    onset = onset_line_load(MATERIAL_PRESETS["medium"])
+    assert bool(load > onset) is (f_r > 0)
+
+
+def test_bottom_edge_press_geometry_is_unchanged_under_the_geometric_model(monkeypatch):
+    """The geometric model keeps the committed cell: the 12 mm stroke and the fixed held end."""
+    from types import SimpleNamespace
+
+    from paperwrap.config import CellConfig
+    from paperwrap.sim.builder import _hold_rail
+    from paperwrap.sim.scripted import PRESS_EDGE_OFFSET, press_edge_offset
+
+    cfg = CellConfig(press_edge="bottom")
+    cell = SimpleNamespace(cfg=cfg, kind="press")
+    monkeypatch.setenv("PAPERWRAP_CREASE", "geometric")
+    assert press_edge_offset(cell) == PRESS_EDGE_OFFSET
+    assert _hold_rail(cfg, "press") is None
+    monkeypatch.setenv("PAPERWRAP_CREASE", "pressing")
+    assert press_edge_offset(cell) < PRESS_EDGE_OFFSET - 0.004
+    assert _hold_rail(cfg, "press") is not None

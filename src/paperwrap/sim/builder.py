@@ -320,7 +320,8 @@ def _add_paper(spec: mujoco.MjSpec, cfg: CellConfig, patch: PatchGeometry) -> li
 
 
 def _hold_rail(cfg: CellConfig, kind: str) -> tuple[int, np.ndarray] | None:
-    """(world axis, unit direction) of a vertical-edge press's held-end rail, else None.
+    """(world axis, unit direction) of a press's held-end rail, else None: the vertical
+    edge, and the bottom edge under the pressing crease model (sim/crease.py).
 
     The held end may slide along face B away from the vertical edge. That direction is
     horizontal, so gravity does not pull the held end along it. The vertices' slides are
@@ -329,8 +330,17 @@ def _hold_rail(cfg: CellConfig, kind: str) -> tuple[int, np.ndarray] | None:
     yawed off the world axes then still slides its held end along face B, not into the box or
     off it (with a bare world-axis rail, a yaw of −0.3° jammed it and the press wrinkled).
     """
-    if kind != "press" or cfg.press_edge != "vertical":
+    if kind != "press" or cfg.press_edge == "top":
         return None
+    if cfg.press_edge == "bottom":
+        # The bottom press's held end on the side face stands for the sheet that goes on up
+        # the face and over the top edge: pressing the loose arc flat needs that sheet to
+        # move, as on the vertical edge. Under the geometric model the fold band yielded
+        # instead, so the committed policies' cell keeps the fixed end.
+        from paperwrap.sim.crease import crease_model
+
+        if crease_model() != "pressing":
+            return None
     from paperwrap.sim.scene import press_frame
 
     away = cfg.scene_box.rotation @ press_frame(cfg).R[:, 1]

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from paperwrap.sim.builder import FINGER_STROKE, GRASP_HANG, TOOL_DOWN, tool_down_pose
+from paperwrap.sim.crease import crease_model
 from paperwrap.sim.scene import PINCH_FIN_HEIGHT, PRESS_BULGE, press_frame
 from paperwrap.task.plan import tool_tilted, touch_offset
 
@@ -23,6 +24,7 @@ __all__ = [
     "ScriptedParams",
     "ScriptedResult",
     "min_jerk",
+    "press_edge_offset",
     "press_normal_force",
     "press_tool",
     "press_touch_down",
@@ -95,6 +97,25 @@ def press_normal_force(cell, backend=None) -> float:
     return float(-n_world @ world)
 
 
+def press_edge_offset(cell) -> float:
+    """How far from the edge the press stroke runs, along face B [m] (the TCP's c_y).
+
+    PRESS_EDGE_OFFSET, except on the bottom edge under the pressing crease model
+    (sim/crease.py): a crease needs the tool's load on the fold line, and at 12 mm the 45°
+    tool's leading fingertip meets the side face 17 mm up, out of the crease zone. There the
+    stroke runs as low as the trailing fingertip allows: its lowest point
+    (task.plan.touch_offset along the table's normal) clears the sheet on the table (2 r up)
+    by the sheet's contact thickness 2 r again. The geometric model keeps 12 mm (the committed
+    policies were trained on it).
+    """
+    frame = press_frame(cell.cfg)
+    if frame.edge == "bottom" and crease_model() == "pressing":
+        up = cell.cfg.scene_box.rotation @ frame.R[:, 1]
+        r = cell.cfg.physics.paper_radius
+        return touch_offset(press_tool(cell), up) + 4.0 * r
+    return PRESS_EDGE_OFFSET
+
+
 def _press_geometry(cell) -> tuple:
     """Frame, stroke ends along the edge and TCP heights off face B (canonical coordinates)."""
     frame = press_frame(cell.cfg)
@@ -122,7 +143,7 @@ def start_pose(cell) -> np.ndarray:
         T = np.eye(4)
         T[:3, :3] = press_tool(cell)
         T[:3, 3] = cell.cfg.scene_box.to_world(
-            frame.to_box(np.array([x0, PRESS_EDGE_OFFSET, z_start]))
+            frame.to_box(np.array([x0, press_edge_offset(cell), z_start]))
         )
         return T
     else:
