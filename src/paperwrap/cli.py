@@ -156,7 +156,7 @@ def demo(
         )
     console.print(table)
     console.print(f"videos and PNGs in {out}/")
-    from paperwrap.rl.stale import committed_stale_summary
+    from paperwrap.rl.evaluate import committed_stale_summary
 
     stale = committed_stale_summary()
     if stale:

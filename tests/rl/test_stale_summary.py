@@ -7,7 +7,7 @@ import shutil
 import torch
 
 from paperwrap.rl import evaluate
-from paperwrap.rl.stale import committed_stale_summary
+from paperwrap.rl.evaluate import committed_stale_summary
 
 
 def _copy_policy(tmp_path, stale: dict | None):

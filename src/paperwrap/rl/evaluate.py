@@ -627,3 +627,21 @@ def variation_table(
             "machine": machine(),
         },
     }
+
+
+def committed_stale_summary() -> str | None:
+    """One line for the user when committed policies are stale: how many, why and the
+    command that retrains them; None when every committed policy is current."""
+    from paperwrap.rl.policy_file import load_policy
+
+    paths = sorted(default_policy_dir().rglob("policy.pt"))
+    stale = [load_policy(p).meta.get("stale") for p in paths]
+    stale = [s for s in stale if s]
+    if not stale:
+        return None
+    whys = sorted({s["why"] for s in stale})
+    return (
+        f"{len(stale)} of {len(paths)} committed policies are stale ({'; '.join(whys)}): "
+        "`paperwrap rl eval` refuses them; retrain with "
+        "`python scripts/train_policies.py --resume`"
+    )
