@@ -18,6 +18,25 @@ from paperwrap.sim.crease import (
 PAPERS = ("thin", "medium", "thick")
 
 
+def _constant_press(subtask: str, f_r: float) -> tuple[str, float]:
+    """One episode of ``subtask`` on medium paper, the physics alone (variation off), at the
+    middle gains and target force ``f_r``: (outcome, largest kept line load on the fold)."""
+    from paperwrap.envs import PaperWrapEnv
+
+    env = PaperWrapEnv(subtask=subtask, material="medium", config={"variation": {"scale": 0}})
+    env.reset(seed=1000)
+    a = np.zeros(env.action_space.shape, dtype=np.float32)
+    a[12] = 2.0 * f_r / env.cfg.f_max - 1.0
+    info = {}
+    for _ in range(env.cfg.max_steps):
+        *_, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
+    load = float(env.cell.monitor.crease_load_max.max())
+    env.close()
+    return info["outcome"], load
+
+
 @pytest.fixture
 def pressing(monkeypatch):
     monkeypatch.setenv("PAPERWRAP_CREASE", "pressing")
@@ -95,22 +114,10 @@ def test_a_line_load_on_the_fold_line_lets_the_fold_band_yield(pressing):
 def test_vertical_edge_press_creases_only_when_pressed(pressing, f_r, creased):
     """CT1-5 on medium paper, the physics alone (variation off): touching leaves no crease; an
     8 N press creases."""
-    from paperwrap.envs import PaperWrapEnv
-
-    env = PaperWrapEnv(subtask="CT1-5", material="medium", config={"variation": {"scale": 0}})
-    env.reset(seed=1000)
-    a = np.zeros(env.action_space.shape, dtype=np.float32)
-    a[12] = 2.0 * f_r / env.cfg.f_max - 1.0
-    info = {}
-    for _ in range(env.cfg.max_steps):
-        *_, term, trunc, info = env.step(a)
-        if term or trunc:
-            break
-    load = env.cell.monitor.crease_load_max.max()
-    env.close()
-    assert (info["outcome"] == "success") is creased
+    outcome, load = _constant_press("CT1-5", f_r)
+    assert (outcome == "success") is creased
     if not creased:
-        assert info["outcome"] == "no_crease"
+        assert outcome == "no_crease"
         assert load < onset_line_load(MATERIAL_PRESETS["medium"])
 
 
@@ -206,20 +213,8 @@ def test_bottom_edge_press_creases_only_when_pressed(pressing, f_r, outcome):
     """CT1-1 on medium paper (physics alone): the stroke runs low enough that the fingertips
     load the fold line, and the held end slides up the face, so a touch leaves no crease and
     a 4 N press creases without tearing (before: 0 N/m on the fold line, tears from 4 N)."""
-    from paperwrap.envs import PaperWrapEnv
-
-    env = PaperWrapEnv(subtask="CT1-1", material="medium", config={"variation": {"scale": 0.0}})
-    env.reset(seed=1000)
-    a = np.zeros(env.action_space.shape, dtype=np.float32)
-    a[12] = 2.0 * f_r / env.cfg.f_max - 1.0
-    info = {}
-    for _ in range(env.cfg.max_steps):
-        *_, term, trunc, info = env.step(a)
-        if term or trunc:
-            break
-    load = env.cell.monitor.crease_load_max.max()
-    env.close()
-    assert info["outcome"] == outcome
+    got, load = _constant_press("CT1-1", f_r)
+    assert got == outcome
     onset = onset_line_load(MATERIAL_PRESETS["medium"])
     assert bool(load > onset) is (f_r > 0)
 

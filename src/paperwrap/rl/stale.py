@@ -62,4 +62,3 @@ def mark_stale(path: Path, why: str, current: dict[str, str]) -> bool:
     torch.save(state, tmp)
     tmp.replace(path)  # atomic: an interrupted mark never leaves half a policy
     return True
-

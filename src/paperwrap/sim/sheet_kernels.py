@@ -68,6 +68,26 @@ def tension_and_strain(x, tris, dm_inv, k, nu, e0, e1, length0):
 
 
 @njit(cache=True)
+def _hinge(x, a, b, c, d):
+    """(unsigned dihedral angle [rad], sign of (n1 × n2)·e) of hinge a-b with flaps c, d."""
+    ex, ey, ez = x[b, 0] - x[a, 0], x[b, 1] - x[a, 1], x[b, 2] - x[a, 2]
+    cx, cy, cz = x[c, 0] - x[a, 0], x[c, 1] - x[a, 1], x[c, 2] - x[a, 2]
+    dx, dy, dz = x[d, 0] - x[a, 0], x[d, 1] - x[a, 1], x[d, 2] - x[a, 2]
+    # n1 = e x (c - a), n2 = (d - a) x e
+    n1x, n1y, n1z = ey * cz - ez * cy, ez * cx - ex * cz, ex * cy - ey * cx
+    n2x, n2y, n2z = dy * ez - dz * ey, dz * ex - dx * ez, dx * ey - dy * ex
+    den = math.sqrt(n1x * n1x + n1y * n1y + n1z * n1z) * math.sqrt(
+        n2x * n2x + n2y * n2y + n2z * n2z
+    )
+    cos = (n1x * n2x + n1y * n2y + n1z * n2z) / max(den, 1e-30)
+    ang = math.acos(min(1.0, max(-1.0, cos)))
+    sx = n1y * n2z - n1z * n2y
+    sy = n1z * n2x - n1x * n2z
+    sz = n1x * n2y - n1y * n2x
+    return ang, sx * ex + sy * ey + sz * ez
+
+
+@njit(cache=True)
 def dihedral_rms_deg(x, e0, e1, f0, f1) -> float:
     """RMS unsigned dihedral angle [deg] over interior hinges (edge e0-e1, flaps f0, f1): the
     wrinkle read of ``PaperMonitor._dihedral_rms`` (``paper_state.dihedral_angles``)."""
@@ -76,18 +96,7 @@ def dihedral_rms_deg(x, e0, e1, f0, f1) -> float:
         return 0.0
     acc = 0.0
     for j in range(n):
-        a, b, c, d = e0[j], e1[j], f0[j], f1[j]
-        ex, ey, ez = x[b, 0] - x[a, 0], x[b, 1] - x[a, 1], x[b, 2] - x[a, 2]
-        cx, cy, cz = x[c, 0] - x[a, 0], x[c, 1] - x[a, 1], x[c, 2] - x[a, 2]
-        dx, dy, dz = x[d, 0] - x[a, 0], x[d, 1] - x[a, 1], x[d, 2] - x[a, 2]
-        # n1 = e x (c - a), n2 = (d - a) x e
-        n1x, n1y, n1z = ey * cz - ez * cy, ez * cx - ex * cz, ex * cy - ey * cx
-        n2x, n2y, n2z = dy * ez - dz * ey, dz * ex - dx * ez, dx * ey - dy * ex
-        den = math.sqrt(n1x * n1x + n1y * n1y + n1z * n1z) * math.sqrt(
-            n2x * n2x + n2y * n2y + n2z * n2z
-        )
-        cos = (n1x * n2x + n1y * n2y + n1z * n2z) / max(den, 1e-30)
-        ang = math.acos(min(1.0, max(-1.0, cos)))
+        ang, _ = _hinge(x, e0[j], e1[j], f0[j], f1[j])
         acc += ang * ang
     return math.degrees(math.sqrt(acc / n))
 
@@ -178,22 +187,7 @@ def waviness_deg(x, e0, e1, f0, f1) -> float:
         return 0.0
     up = down = 0.0
     for j in range(n):
-        a, b, c, d = e0[j], e1[j], f0[j], f1[j]
-        ex, ey, ez = x[b, 0] - x[a, 0], x[b, 1] - x[a, 1], x[b, 2] - x[a, 2]
-        cx, cy, cz = x[c, 0] - x[a, 0], x[c, 1] - x[a, 1], x[c, 2] - x[a, 2]
-        dx, dy, dz = x[d, 0] - x[a, 0], x[d, 1] - x[a, 1], x[d, 2] - x[a, 2]
-        n1x, n1y, n1z = ey * cz - ez * cy, ez * cx - ex * cz, ex * cy - ey * cx
-        n2x, n2y, n2z = dy * ez - dz * ey, dz * ex - dx * ez, dx * ey - dy * ex
-        den = math.sqrt(n1x * n1x + n1y * n1y + n1z * n1z) * math.sqrt(
-            n2x * n2x + n2y * n2y + n2z * n2z
-        )
-        cos = (n1x * n2x + n1y * n2y + n1z * n2z) / max(den, 1e-30)
-        ang = math.acos(min(1.0, max(-1.0, cos)))
-        # sign of (n1 x n2) . e
-        sx = n1y * n2z - n1z * n2y
-        sy = n1z * n2x - n1x * n2z
-        sz = n1x * n2y - n1y * n2x
-        sg = sx * ex + sy * ey + sz * ez
+        ang, sg = _hinge(x, e0[j], e1[j], f0[j], f1[j])
         if sg > 0.0:
             up += ang * ang
         elif sg < 0.0:
