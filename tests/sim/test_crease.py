@@ -223,22 +223,42 @@ def test_bottom_edge_press_creases_only_when_pressed(pressing, f_r, outcome):
     assert bool(load > onset) is (f_r > 0)
 
 
-def test_bottom_edge_press_geometry_is_unchanged_under_the_geometric_model(monkeypatch):
-    """The geometric model keeps the committed cell: the 12 mm stroke and the fixed held end."""
+@pytest.mark.parametrize("edge", ["bottom", "top"])
+def test_press_geometry_is_unchanged_under_the_geometric_model(monkeypatch, edge):
+    """The geometric model keeps the committed cell: the 12 mm stroke and the fixed (bottom)
+    or free (top) end. Under pressing both fingertips load the fold line and the end slides on
+    its rail: on the top edge the flap's taped free edge."""
     from types import SimpleNamespace
 
     from paperwrap.config import CellConfig
-    from paperwrap.sim.builder import _hold_rail
+    from paperwrap.sim.builder import _hold_rail, fingertip_offset, press_crease_zone
+    from paperwrap.sim.scene import press_frame
     from paperwrap.sim.scripted import PRESS_EDGE_OFFSET, press_edge_offset
 
-    cfg = CellConfig(press_edge="bottom")
+    cfg = CellConfig(press_edge=edge)
     cell = SimpleNamespace(cfg=cfg, kind="press")
     monkeypatch.setenv("PAPERWRAP_CREASE", "geometric")
     assert press_edge_offset(cell) == PRESS_EDGE_OFFSET
     assert _hold_rail(cfg, "press") is None
+    assert press_frame(cfg).hold_end is (edge == "bottom")
     monkeypatch.setenv("PAPERWRAP_CREASE", "pressing")
     assert press_edge_offset(cell) < PRESS_EDGE_OFFSET - 0.004
     assert _hold_rail(cfg, "press") is not None
+    assert press_frame(cfg).hold_end
+    if edge == "top":  # the tool points straight down: its fingertips ride c ± tip offset
+        c, tip, zone = press_edge_offset(cell), fingertip_offset(), press_crease_zone(cfg)
+        assert c - tip > 0.0 and c + tip < zone
+
+
+@pytest.mark.parametrize(("f_r", "outcome"), [(0.0, "no_crease"), (8.0, "success")])
+def test_top_edge_press_creases_only_when_pressed(pressing, f_r, outcome):
+    """CT1-2 on medium paper (physics alone): with the flap's free edge taped and both
+    fingertips in the crease zone, a touch leaves no crease and an 8 N press creases. Before,
+    the stroke dragged the loose flap round (the fold line 16-33 mm off the corner by the
+    stroke's middle) and 8 N read no crease."""
+    got, load = _constant_press("CT1-2", f_r)
+    assert got == outcome
+    assert bool(load > onset_line_load(MATERIAL_PRESETS["medium"])) is (f_r > 0)
 
 
 @pytest.mark.parametrize(("subtask", "f_r"), [("CT1-5", 15.0), ("CT1-2", 4.0), ("CT1-2", 11.0)])

@@ -196,6 +196,19 @@ def force_grip(kind: str) -> bool:
     return crease_model() == "pressing"
 
 
+def press_crease_zone(cfg: CellConfig) -> float:
+    """Half-width [m] of the crease zone about the fold line whose tool contacts load it
+    (sim/paper_state.py): a fingertip radius plus one fine element, since the elements beside
+    the fold hinge carry a fingertip's load to it."""
+    return PAD_HALF[0] + cfg.sheet.spacing_fine
+
+
+def fingertip_offset() -> float:
+    """Distance [m] of each fingertip's axis from the TCP along the closing direction, with
+    the fingers shut."""
+    return PAD_HALF[0] + PAD_CLEARANCE
+
+
 def force_grip_travel(cfg: CellConfig, kind: str) -> float:
     """How far past shut [m] a force grip aims the finger servo: far enough that the servo
     saturates at the grip force wherever the sheet stops the fingers (0 without force grip)."""
@@ -409,7 +422,7 @@ def _add_colliders(spec: mujoco.MjSpec, cfg: CellConfig, patch: PatchGeometry) -
 
 def _hold_rail(cfg: CellConfig, kind: str) -> tuple[int, np.ndarray] | None:
     """(world axis, unit direction) of a press's held-end rail, else None: the vertical
-    edge, and the bottom edge under the pressing crease model (sim/crease.py).
+    edge, and the bottom and top edges under the pressing crease model (sim/crease.py).
 
     The held end may slide along face B away from the vertical edge. That direction is
     horizontal, so gravity does not pull the held end along it. The vertices' slides are
@@ -418,13 +431,16 @@ def _hold_rail(cfg: CellConfig, kind: str) -> tuple[int, np.ndarray] | None:
     yawed off the world axes then still slides its held end along face B, not into the box or
     off it (with a bare world-axis rail, a yaw of −0.3° jammed it and the press wrinkled).
     """
-    if kind != "press" or cfg.press_edge == "top":
+    if kind != "press":
         return None
-    if cfg.press_edge == "bottom":
+    if cfg.press_edge in ("bottom", "top"):
         # The bottom press's held end on the side face stands for the sheet that goes on up
         # the face and over the top edge: pressing the loose arc flat needs that sheet to
         # move, as on the vertical edge. Under the geometric model the fold band yielded
-        # instead, so the committed policies' cell keeps the fixed end.
+        # instead, so the committed policies' cell keeps the fixed end. The top press's held
+        # end is the flap's free edge taped to the top face (scene.press_frame): the tape
+        # holds it along the edge and on the face, and the flap the press lays flat pulls
+        # through it.
         from paperwrap.sim.crease import crease_model
 
         if crease_model() != "pressing":

@@ -23,6 +23,7 @@ from paperwrap.sim.builder import (
     CellModel,
     build_cell,
     force_grip_travel,
+    press_crease_zone,
 )
 from paperwrap.sim.paper_state import PaperMonitor, PaperState
 from paperwrap.sim.scene import PatchGeometry
@@ -109,13 +110,9 @@ class PaperCell:
             [self.model.geom(n).id for n in ("pad_left", "pad_right", "tip_left", "tip_right")]
         )
         if self.monitor is not None:
-            # The fingertips and pads load the fold line within a tip radius plus one fine
-            # element of it: the elements beside the fold hinge carry the load to it.
+            # The fingertips and pads load the fold line within the crease zone.
             pads = self._pad_geoms[:2]
-            self.monitor.attach_tool(
-                self._pad_geoms, pads, float(self.model.geom_size[self._pad_geoms[2], 0])
-                + cfg.sheet.spacing_fine,
-            )  # fmt: skip
+            self.monitor.attach_tool(self._pad_geoms, pads, press_crease_zone(cfg))
         self._renderer = None
         self._grasp_idx = np.array(self.cm.grasp_eq, dtype=np.int64)
         # The per-step reads run compiled unless the reference path is asked for.

@@ -106,7 +106,7 @@ class PressFrame:
     face_a: float  # sheet on face A, from the edge to the pinned row
     face_b: float  # sheet beyond the edge (round it and on face B) to the free end
     on_table: bool  # face A is the box's bottom: the sheet there lies clamped on the table
-    hold_end: bool  # the free end is held by the sheet beyond the patch (a vertical face B)
+    hold_end: bool  # the free end is held: by the sheet beyond the patch, or taped (top edge)
     touchdown: float = PRESS_TOUCHDOWN  # where the unpressed sheet comes onto face B (c_y)
 
     def to_box(self, c: np.ndarray) -> np.ndarray:
@@ -151,9 +151,18 @@ def press_frame(cfg: CellConfig) -> PressFrame:
     L, W, H = cfg.scene_box.size
     x, y, z = np.eye(3)
     if cfg.press_edge == "top":
+        # Under the pressing crease model the flap's free edge is taped to the top face (an
+        # assumption of this model, as a hand wrap tapes the first long flap before the
+        # second goes over it; the paper does not say how its sheet was held): loose, a
+        # sliding press drags the uncreased flap round in the plane of the top face (rubber
+        # pads, μ 0.9, on a flap that only its weight holds), and the fold line leaves the
+        # fingertips (docs/notes/2026-12-22-top-edge-press.md). The geometric model keeps
+        # the free flap the committed policies were trained on.
+        from paperwrap.sim.crease import crease_model
+
         return PressFrame(
             "top", np.array([0.0, -W / 2, H]), np.eye(3), L, L - 2 * EDGE_INSET, H,
-            cfg.flap_length - H, on_table=False, hold_end=False,
+            cfg.flap_length - H, on_table=False, hold_end=crease_model() == "pressing",
         )  # fmt: skip
     if cfg.press_edge == "bottom":
         return PressFrame(

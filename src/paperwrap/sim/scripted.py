@@ -19,7 +19,9 @@ from paperwrap.sim.builder import (
     FINGER_STROKE,
     GRASP_HANG,
     TOOL_DOWN,
+    fingertip_offset,
     force_grip,
+    press_crease_zone,
     tool_down_pose,
 )
 from paperwrap.sim.crease import crease_model
@@ -42,6 +44,9 @@ __all__ = [
 PRESS_APPROACH_SPEED = 0.005  # m/s: contact is approached slowly (a fast one spikes the force)
 PRESS_ADMITTANCE_SPEED = 0.001  # m/s near the target force
 PRESS_EDGE_OFFSET = 0.012  # m from the top edge: the 17 mm-wide closed pads clear the corner
+# Top edge under the pressing crease model: the outer fingertip's contact line this far inside
+# the crease zone (press_edge_offset). Authored, not sourced.
+PRESS_ZONE_MARGIN = 0.0005
 # Touch-down of the press reset: free-air speed until this far above the face, where the sheet
 # lies on the box (a bulge above it gives way), then the approach speed; contact is declared at
 # TOUCH_FORCE, 5 σ of the filtered F/T noise (0.5 N per sample at 100 Hz through a 10 Hz filter).
@@ -108,19 +113,27 @@ def press_normal_force(cell, backend=None) -> float:
 def press_edge_offset(cell) -> float:
     """How far from the edge the press stroke runs, along face B [m] (the TCP's c_y).
 
-    PRESS_EDGE_OFFSET, except on the bottom edge under the pressing crease model
-    (sim/crease.py): a crease needs the tool's load on the fold line, and at 12 mm the 45°
-    tool's leading fingertip meets the side face 17 mm up, out of the crease zone. There the
-    stroke runs as low as the trailing fingertip allows: its lowest point
-    (task.plan.touch_offset along the table's normal) clears the sheet on the table (2 r up)
-    by the sheet's contact thickness 2 r again. The geometric model keeps 12 mm (the committed
-    policies were trained on it).
+    PRESS_EDGE_OFFSET, except under the pressing crease model (sim/crease.py), where a crease
+    needs the tool's load on the fold line:
+    - bottom edge: at 12 mm the 45° tool's leading fingertip meets the side face 17 mm up,
+      out of the crease zone. The stroke runs as low as the trailing fingertip allows: its
+      lowest point (task.plan.touch_offset along the table's normal) clears the sheet on the
+      table (2 r up) by the sheet's contact thickness 2 r again;
+    - top edge: at 12 mm the fingertips ride 7.5 and 16.5 mm in from the edge and only the
+      first is in the 12 mm crease zone. The stroke runs with the outer fingertip
+      PRESS_ZONE_MARGIN inside the zone; the inner one then rides 2.5 mm in from the edge, its
+      rounded tip over the corner but not on it (a tip on the corner itself, 5 mm, stopped
+      thick paper on the force limit: docs/notes/2026-12-22-top-edge-press.md).
+    The geometric model keeps 12 mm (the committed policies were trained on it).
     """
     frame = press_frame(cell.cfg)
-    if frame.edge == "bottom" and crease_model() == "pressing":
-        up = cell.cfg.scene_box.rotation @ frame.R[:, 1]
-        r = cell.cfg.physics.paper_radius
-        return touch_offset(press_tool(cell), up) + 4.0 * r
+    if crease_model() == "pressing":
+        if frame.edge == "bottom":
+            up = cell.cfg.scene_box.rotation @ frame.R[:, 1]
+            r = cell.cfg.physics.paper_radius
+            return touch_offset(press_tool(cell), up) + 4.0 * r
+        if frame.edge == "top":
+            return press_crease_zone(cell.cfg) - fingertip_offset() - PRESS_ZONE_MARGIN
     return PRESS_EDGE_OFFSET
 
 
