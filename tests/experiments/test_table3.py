@@ -52,14 +52,17 @@ def test_a_model_trained_on_test_boxes_is_refused():
         run_table3(Model(), boxes=2)
 
 
-def test_committed_model_leaks():
-    """The committed IL nets were trained on boxes spread over the whole range: the held-out
-    table refuses them until the IL retrain draws its demos outside the bands."""
+def test_committed_model_leaves_every_held_out_box_out():
+    """The committed IL nets were trained on demos drawn outside Table III's held-out bands
+    (demos.boxes): no test box of any condition lies within 1 cm of a training box in its
+    varied dimension, at the table's own draws (run_table3: seed 5000 + 101 per condition)."""
+    from paperwrap.il.evaluate import CONDITIONS
     from paperwrap.il.model import ILModel
 
-    model = ILModel.load(None)
-    with pytest.raises(LeakyModel, match="retrain it"):
-        run_table3(model, boxes=20)
+    train = [list(b) for b in ILModel.load(None).meta["train_boxes"]]
+    assert len(train) >= 100
+    for ci, cond in enumerate(CONDITIONS):
+        assert leaks(cond, held_out_boxes(cond, 20, 5000 + 101 * ci), train) == 0, cond
 
 
 def test_a_box_the_arm_cannot_reach_is_counted_not_raised(monkeypatch):
