@@ -250,15 +250,73 @@ def test_press_geometry_is_unchanged_under_the_geometric_model(monkeypatch, edge
         assert c - tip > 0.0 and c + tip < zone
 
 
-@pytest.mark.parametrize(("f_r", "outcome"), [(0.0, "no_crease"), (8.0, "success")])
-def test_top_edge_press_creases_only_when_pressed(pressing, f_r, outcome):
-    """CT1-2 on medium paper (physics alone): with the flap's free edge taped and both
-    fingertips in the crease zone, a touch leaves no crease and an 8 N press creases. Before,
-    the stroke dragged the loose flap round (the fold line 16-33 mm off the corner by the
-    stroke's middle) and 8 N read no crease."""
-    got, load = _constant_press("CT1-2", f_r)
+@pytest.mark.parametrize(
+    ("material", "f_r", "outcome"),
+    [("medium", 0.0, "no_crease"), ("medium", 8.0, "success"), ("thin", 8.0, "success")],
+)
+def test_top_edge_press_creases_only_when_pressed(pressing, material, f_r, outcome):
+    """CT1-2 (physics alone): with the flap's free edge taped and both fingertips in the crease
+    zone, a touch leaves no crease and an 8 N press creases. Before, the stroke dragged the
+    loose flap round (the fold line 16-33 mm off the corner by the stroke's middle) and 8 N
+    read no crease; thin paper read no crease at any force until the crease's set (its hinges,
+    bent 20-37°, never reach the mesh's 39° yield)."""
+    got, load = _constant_press("CT1-2", f_r, material)
     assert got == outcome
-    assert bool(load > onset_line_load(MATERIAL_PRESETS["medium"])) is (f_r > 0)
+    assert bool(load > onset_line_load(MATERIAL_PRESETS[material])) is (f_r > 0)
+
+
+def _two_triangle_hinge(mat, pts):
+    import mujoco
+
+    spec = mujoco.MjSpec()
+    spec.option.timestep = 0.002
+    spec.option.gravity = [0, 0, 0]
+    names = []
+    for i, p in enumerate(pts):
+        body = spec.worldbody.add_body(name=f"v{i}", pos=list(p))
+        if i == 3:  # the one free vertex
+            for axis in np.eye(3):
+                body.add_joint(type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis.tolist(), damping=0.05)
+            body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.001, 0, 0], mass=0.01,
+                          contype=0, conaffinity=0)  # fmt: skip
+        names.append(f"v{i}")
+    flex = spec.add_flex()
+    flex.dim, flex.radius, flex.vertbody, flex.vert = 2, 0.0005, names, [0.0] * 12
+    flex.elem = [0, 1, 3, 1, 0, 2]
+    flex.young, flex.poisson, flex.thickness = mat.young, mat.poisson, mat.thickness
+    flex.elastic2d = 1
+    flex.stressyield = [0.0, 1e6]  # out of reach: the state set below is all there is
+    flex.contype = flex.conaffinity = 0
+    return spec.compile()
+
+
+@pytest.mark.parametrize("material", PAPERS)
+def test_the_set_writes_mujocos_plastic_state_for_the_bend_it_keeps(material):
+    """A hinge whose plastic bend state is k tan θ (crease.hinge_bend_stiffness) rests at θ,
+    with triangles of unequal height and a skewed apex (the sheet's diagonals)."""
+    import math
+
+    import mujoco
+
+    from paperwrap.sim.crease import hinge_bend_stiffness
+
+    mat = MATERIAL_PRESETS[material]
+    pts = [(0, 0, 0), (0.04, 0, 0), (0.01, -0.008, 0), (0.03, 0.005, 0)]
+    model = _two_triangle_hinge(mat, pts)
+    data = mujoco.MjData(model)
+    edges = model.flex_edge.reshape(-1, 2)
+    flaps = model.flex_edgeflap.reshape(-1, 2)
+    hinge = int(np.flatnonzero((flaps >= 0).all(axis=1))[0])
+    uv = np.array(pts)[:, :2]
+    k = hinge_bend_stiffness(mat, uv, edges[[hinge]], flaps[[hinge]])[0]
+    keep = math.radians(30.0)
+    data.plastic[hinge] = k * math.tan(keep)
+    for _ in range(30000):
+        mujoco.mj_step(model, data)
+    from paperwrap.sim.paper_state import dihedral_angles
+
+    bend = dihedral_angles(data.flexvert_xpos, edges[[hinge]], flaps[[hinge]])[0]
+    assert math.degrees(bend) == pytest.approx(30.0, abs=0.1)
 
 
 @pytest.mark.parametrize(("subtask", "f_r"), [("CT1-5", 15.0), ("CT1-2", 4.0), ("CT1-2", 11.0)])

@@ -26,6 +26,11 @@ only in proportion to the crease that the line load pressed onto it:
 - **Gate.** After each step the plastic bend MuJoCo integrated is accepted on a hinge only up
   to φ of its perfectly plastic value: |p| ← max(|p_before|, φ·|p_MuJoCo|). Off the fold line,
   or without a press, φ = 0 and no bend yields: a fold springs back.
+- **Set.** A hinge under load keeps φ of its present bend θ, whether or not the element yields:
+  the crease zone (4t wide) is bent far past its elastic limit where an 8 mm element is not (on
+  thin paper an element yields only past 39°, and a fold over four hinges of 20-37° never
+  would). Its plastic state becomes at least k tan(φ θ) (`hinge_bend_stiffness`, the measured
+  map of MuJoCo's plastic bend state), φ from the present filtered load.
 
 The crease then lives in MuJoCo's own plastic state, so the springback read
 (`PaperMonitor.retained_fold_angle`), chaining and `get_state` carry it unchanged.
@@ -50,10 +55,12 @@ __all__ = [
     "CREASE_MODELS",
     "CREASE_WIDTH_PER_THICKNESS",
     "LOAD_TIME_CONSTANT",
+    "MAX_KEPT_BEND",
     "crease_constants",
     "crease_fraction",
     "crease_model",
     "full_crease_load",
+    "hinge_bend_stiffness",
     "onset_line_load",
     "point_segment_distance",
 ]
@@ -129,6 +136,32 @@ def crease_fraction(
     radius = np.clip(r_elastic * ratio ** (-m), t, r_elastic)
     phi = 1.0 - 3.0 * ey * radius / t
     return np.where(q > q0, np.clip(phi, 0.0, 1.0), 0.0)
+
+
+# MuJoCo's plastic bend state is a bending stress: a hinge whose plastic entry is p rests at the
+# bend atan(|p| / k), k = 2 D / (h1 h2 (h1 + h2)), D = E t³ / 12 (1 − ν²), h1 and h2 the heights
+# of its two triangles over the hinge edge (measured on two-triangle hinges: exact to 0.01° for
+# 5-72°, for any edge length and apex position, on all three papers;
+# docs/notes/2026-12-22-top-edge-press.md). A rest bend of 90° or more has no finite state, so a
+# kept bend stops short of it.
+MAX_KEPT_BEND = math.radians(85.0)
+
+
+def hinge_bend_stiffness(
+    mat: PaperMaterial, uv: np.ndarray, edges: np.ndarray, flaps: np.ndarray
+) -> np.ndarray:
+    """k [Pa] per hinge: |plastic bend state| = k tan(rest bend), from the flat layout ``uv``
+    (n, 2), the hinge ``edges`` (m, 2) and their two flap vertices ``flaps`` (m, 2)."""
+    d = mat.young * mat.thickness**3 / (12.0 * (1.0 - mat.poisson**2))
+    a, b = uv[edges[:, 0]], uv[edges[:, 1]]
+    length = np.linalg.norm(b - a, axis=1)
+
+    def height(c: np.ndarray) -> np.ndarray:
+        ab, ac = b - a, c - a
+        return np.abs(ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0]) / np.maximum(length, 1e-12)
+
+    h1, h2 = height(uv[flaps[:, 0]]), height(uv[flaps[:, 1]])
+    return 2.0 * d / np.maximum(h1 * h2 * (h1 + h2), 1e-18)
 
 
 def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

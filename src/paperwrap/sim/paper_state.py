@@ -27,9 +27,11 @@ import numpy as np
 from paperwrap.config import CellConfig
 from paperwrap.sim.contacts import contact_forces
 from paperwrap.sim.crease import (
+    MAX_KEPT_BEND,
     crease_constants,
     crease_fraction,
     crease_model,
+    hinge_bend_stiffness,
     point_segment_distance,
 )
 from paperwrap.sim.membrane import membrane_tension, rest_inverse
@@ -189,6 +191,12 @@ class PaperMonitor:
         self.pressing = crease_model() == "pressing"
         self._phi = np.ones(len(self.edges))  # the gate's crease fraction per hinge (1 = free)
         self._loaded = np.zeros(len(self.crease_edges), dtype=np.bool_)
+        interior_crease = (self.flaps[self.crease_edges] >= 0).all(axis=1)
+        self._set_edges = self.crease_edges[interior_crease]  # the set's hinges (two flaps)
+        self._set_rows = np.flatnonzero(interior_crease)  # their rows in crease_edges
+        self._bend_k = hinge_bend_stiffness(
+            mat, mesh.uv, self.edges[self._set_edges], self.flaps[self._set_edges]
+        )
         if self._compiled:
             from paperwrap.sim import sheet_kernels
 
@@ -235,6 +243,7 @@ class PaperMonitor:
                     self.crease_load_max, self.mat, self.crease_width_per_t
                 )
             self._kernels.gate_plastic(before, after, self._phi)
+            self._set_pressed_bend(data)
             return
         changed = after != before
         if not changed.any():
@@ -254,6 +263,34 @@ class PaperMonitor:
         gated[grow] = np.sign(after[grow]) * np.maximum(a0[grow], phi[grow] * a1[grow])
         gated[flip] = np.sign(after[flip]) * phi[flip] * a1[flip]
         data.plastic[sl] = gated
+        self._set_pressed_bend(data)
+
+    def _set_pressed_bend(self, data: mujoco.MjData) -> None:
+        """The crease model's set (sim/crease.py): each hinge under load keeps φ of its bend."""
+        if not len(self._set_edges):
+            return
+        phi = crease_fraction(self.crease_load[self._set_rows], self.mat, self.crease_width_per_t)
+        on = phi > 0.0
+        if not on.any():
+            return
+        idx = self._set_edges[on]
+        x = data.flexvert_xpos
+        e, f = self.edges[idx], self.flaps[idx]
+        a, b, c, d = x[e[:, 0]], x[e[:, 1]], x[f[:, 0]], x[f[:, 1]]
+        axis = b - a
+        n1 = np.cross(axis, c - a)
+        n2 = np.cross(d - a, axis)
+        cos = np.einsum("ij,ij->i", n1, n2) / np.maximum(
+            np.linalg.norm(n1, axis=1) * np.linalg.norm(n2, axis=1), 1e-30
+        )
+        bend = np.arccos(np.clip(cos, -1.0, 1.0))
+        # MuJoCo's sign of a hinge's bend: its edge and flap order (measured with p = ±200)
+        sign = np.sign(np.einsum("ij,ij->i", np.cross(n1, n2), axis))
+        target = self._bend_k[on] * np.tan(np.minimum(phi[on] * bend, MAX_KEPT_BEND))
+        adr = self.bend_adr + idx
+        p = data.plastic[adr]
+        raise_it = ((np.sign(p) == sign) | (p == 0.0)) & (sign != 0.0) & (target > np.abs(p))
+        data.plastic[adr] = np.where(raise_it, sign * target, p)
 
     def _update_line_load(self, data: mujoco.MjData) -> None:
         tool, pads, zone = self._tool
