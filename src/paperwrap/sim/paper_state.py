@@ -31,7 +31,9 @@ from paperwrap.sim.crease import (
     crease_constants,
     crease_fraction,
     crease_model,
+    full_crease_load,
     hinge_bend_stiffness,
+    onset_line_load,
     point_segment_distance,
 )
 from paperwrap.sim.membrane import membrane_tension, rest_inverse
@@ -186,6 +188,13 @@ class PaperMonitor:
         row = np.flatnonzero(np.isclose(v, fold_v) & span_vert)
         self.fold_verts = row[np.argsort(mesh.uv[row, 0])]
         self.crease_width_per_t, self.load_time_constant = crease_constants()
+        # (q0, q1, t, ε_y) of crease.crease_fraction, for the compiled set
+        self._set_constants = (
+            onset_line_load(mat, self.crease_width_per_t),
+            full_crease_load(mat, self.crease_width_per_t),
+            mat.thickness,
+            mat.yield_strain,
+        )
         self._dt = float(model.opt.timestep)
         self._tool: tuple | None = None
         self.pressing = crease_model() == "pressing"
@@ -196,6 +205,10 @@ class PaperMonitor:
         self._set_rows = np.flatnonzero(interior_crease)  # their rows in crease_edges
         self._bend_k = hinge_bend_stiffness(
             mat, mesh.uv, self.edges[self._set_edges], self.flaps[self._set_edges]
+        )
+        self._set_hinges = (
+            np.ascontiguousarray(self.edges[self._set_edges], dtype=np.int64),
+            np.ascontiguousarray(self.flaps[self._set_edges], dtype=np.int64),
         )
         if self._compiled:
             from paperwrap.sim import sheet_kernels
@@ -268,6 +281,14 @@ class PaperMonitor:
     def _set_pressed_bend(self, data: mujoco.MjData) -> None:
         """The crease model's set (sim/crease.py): each hinge under load keeps φ of its bend."""
         if not len(self._set_edges):
+            return
+        if self._compiled:
+            e, f = self._set_hinges
+            self._kernels.set_pressed_bend(
+                data.flexvert_xpos, data.plastic, self.bend_adr, self.crease_load,
+                self._set_rows, self._set_edges, e[:, 0], e[:, 1], f[:, 0], f[:, 1],
+                self._bend_k, *self._set_constants, MAX_KEPT_BEND,
+            )  # fmt: skip
             return
         phi = crease_fraction(self.crease_load[self._set_rows], self.mat, self.crease_width_per_t)
         on = phi > 0.0

@@ -18,6 +18,7 @@ __all__ = [
     "dihedral_rms_deg",
     "fold_line_force",
     "gate_plastic",
+    "set_pressed_bend",
     "tension_and_strain",
     "waviness_deg",
 ]
@@ -197,3 +198,37 @@ def waviness_deg(x, e0, e1, f0, f1) -> float:
         elif sg < 0.0:
             down += ang * ang
     return math.degrees(math.sqrt(2.0) * min(math.sqrt(up / n), math.sqrt(down / n)))
+
+
+@njit(cache=True)
+def set_pressed_bend(
+    x, plastic, adr0, load, rows, hinges, e0, e1, f0, f1, k, q0, q1, t, ey, cap
+) -> None:  # fmt: skip
+    """In place on ``plastic``: the crease model's set (``PaperMonitor._set_pressed_bend``).
+
+    Hinge j (global edge ``hinges[j]``, vertices e0/e1, flaps f0/f1, stiffness ``k[j]``)
+    carries the filtered line load ``load[rows[j]]``; under load its plastic bend state is
+    raised to k tan(min(φ θ, cap)) in the sign of its bend, φ = ``crease.crease_fraction``.
+    """
+    r_elastic = t / (2.0 * ey)
+    full = q1 <= q0 or r_elastic <= t
+    m = 0.0 if full else math.log(r_elastic / t) / math.log(q1 / q0)
+    for j in range(hinges.shape[0]):
+        q = load[rows[j]]
+        if q <= q0:
+            continue
+        if full:
+            phi = 1.0
+        else:
+            radius = min(max(r_elastic * (max(q, 1e-12) / q0) ** (-m), t), r_elastic)
+            phi = min(max(1.0 - 3.0 * ey * radius / t, 0.0), 1.0)
+        if phi <= 0.0:
+            continue
+        ang, sg = _hinge(x, e0[j], e1[j], f0[j], f1[j])
+        if sg == 0.0:
+            continue
+        target = k[j] * math.tan(min(phi * ang, cap))
+        i = adr0 + hinges[j]
+        p = plastic[i]
+        if (p == 0.0 or (p > 0.0) == (sg > 0.0)) and target > abs(p):
+            plastic[i] = target if sg > 0.0 else -target
