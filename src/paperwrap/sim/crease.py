@@ -37,9 +37,10 @@ The crease then lives in MuJoCo's own plastic state, so the springback read
 
 **Not yet the default.** ``PAPERWRAP_CREASE=pressing`` switches it on; the default
 (``geometric``) is MuJoCo's bend plasticity alone, as the committed policies were trained. The
-bottom-edge press and the pinch do not yet put their load on the fold line (measured in
-docs/notes/2026-12-22-crease-by-pressing.md), so switching the default waits for that and for
-the one retrain; the behaviour hash (paperwrap.rl.behaviour) keys its cache on this variable.
+premise windows are not yet what issue 24 asks (docs/cell.md: not ordered by thickness, no tear
+from too much force, none on the vertical press for medium and thick paper), so switching the
+default waits for that and for the one retrain; the behaviour hash (paperwrap.rl.behaviour)
+keys its cache on this variable.
 """
 
 from __future__ import annotations
