@@ -184,18 +184,22 @@ def test_a_chained_sheet_is_kept_per_crease_model(monkeypatch):
     assert chain._key(cfg, "press", ScriptedParams(), 0) != geometric
 
 
-@pytest.mark.parametrize(("subtask", "f_r"), [("CT1-5", 6.0), ("CT1-2", 8.0)])
+@pytest.mark.parametrize(
+    ("subtask", "f_r", "material"),
+    [("CT1-5", 6.0, "medium"), ("CT1-2", 8.0, "medium"), ("CT1-2", 8.0, "thin")],
+)
 def test_the_compiled_line_load_gate_and_waviness_reproduce_the_reference(
-    pressing, monkeypatch, subtask, f_r
+    pressing, monkeypatch, subtask, f_r, material
 ):
     """PAPERWRAP_CONTROL=python runs the numpy reference of sim/sheet_kernels' ports (the
-    line load, the gate, the set and the waviness; the top-edge press at 8 N sets hinges)."""
+    line load, the gate, the set and the waviness; the top-edge press at 8 N sets hinges, on
+    thin paper where MuJoCo's own plastic update does not start)."""
     from paperwrap.envs import PaperWrapEnv
 
     runs = {}
     for path in ("python", "compiled"):
         monkeypatch.setenv("PAPERWRAP_CONTROL", path)
-        env = PaperWrapEnv(subtask=subtask, material="medium", config={"variation": {"scale": 0}})
+        env = PaperWrapEnv(subtask=subtask, material=material, config={"variation": {"scale": 0}})
         env.reset(seed=1000)
         a = np.zeros(env.action_space.shape, dtype=np.float32)
         a[12] = 2.0 * f_r / env.cfg.f_max - 1.0

@@ -76,6 +76,19 @@ def dihedral_angles(x: np.ndarray, edges: np.ndarray, flaps: np.ndarray) -> np.n
     return np.where(interior, ang, np.nan)
 
 
+def signed_bends(
+    x: np.ndarray, edges: np.ndarray, flaps: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(unsigned dihedral angle [rad], its sign) at interior hinges: the sign of
+    (n1 × n2)·e on the edge and flap order, which is the sign MuJoCo gives a hinge's bend."""
+    a, b, c, d = x[edges[:, 0]], x[edges[:, 1]], x[flaps[:, 0]], x[flaps[:, 1]]
+    axis = b - a
+    n1 = np.cross(axis, c - a)
+    n2 = np.cross(d - a, axis)
+    sign = np.sign(np.einsum("ij,ij->i", np.cross(n1, n2), axis))
+    return dihedral_angles(x, edges, flaps), sign
+
+
 @dataclass(frozen=True)
 class PaperState:
     """The paper's state at one instant (all read off the simulation)."""
@@ -256,11 +269,14 @@ class PaperMonitor:
                     self.crease_load_max, self.mat, self.crease_width_per_t
                 )
             self._kernels.gate_plastic(before, after, self._phi)
-            self._set_pressed_bend(data)
-            return
-        changed = after != before
-        if not changed.any():
-            return
+        elif (after != before).any():
+            self._gate_reference(before, after, sl, data)
+        self._set_pressed_bend(data)
+
+    def _gate_reference(
+        self, before: np.ndarray, after: np.ndarray, sl: slice, data: mujoco.MjData
+    ) -> None:
+        """The numpy reference of sheet_kernels.gate_plastic."""
         # Off the fold band MuJoCo's plasticity stands (a buckle in thick paper kinks for good);
         # on it the mesh cannot resolve a fold's radius, and the crease model decides.
         phi = np.ones(len(self.edges))
@@ -276,7 +292,6 @@ class PaperMonitor:
         gated[grow] = np.sign(after[grow]) * np.maximum(a0[grow], phi[grow] * a1[grow])
         gated[flip] = np.sign(after[flip]) * phi[flip] * a1[flip]
         data.plastic[sl] = gated
-        self._set_pressed_bend(data)
 
     def _set_pressed_bend(self, data: mujoco.MjData) -> None:
         """The crease model's set (sim/crease.py): each hinge under load keeps φ of its bend."""
@@ -295,18 +310,7 @@ class PaperMonitor:
         if not on.any():
             return
         idx = self._set_edges[on]
-        x = data.flexvert_xpos
-        e, f = self.edges[idx], self.flaps[idx]
-        a, b, c, d = x[e[:, 0]], x[e[:, 1]], x[f[:, 0]], x[f[:, 1]]
-        axis = b - a
-        n1 = np.cross(axis, c - a)
-        n2 = np.cross(d - a, axis)
-        cos = np.einsum("ij,ij->i", n1, n2) / np.maximum(
-            np.linalg.norm(n1, axis=1) * np.linalg.norm(n2, axis=1), 1e-30
-        )
-        bend = np.arccos(np.clip(cos, -1.0, 1.0))
-        # MuJoCo's sign of a hinge's bend: its edge and flap order (measured with p = ±200)
-        sign = np.sign(np.einsum("ij,ij->i", np.cross(n1, n2), axis))
+        bend, sign = signed_bends(data.flexvert_xpos, self.edges[idx], self.flaps[idx])
         target = self._bend_k[on] * np.tan(np.minimum(phi[on] * bend, MAX_KEPT_BEND))
         adr = self.bend_adr + idx
         p = data.plastic[adr]
@@ -455,14 +459,7 @@ class PaperMonitor:
         hinge), which is springback and reads ~0 here. For a symmetric wave this equals the
         plain RMS, so the 12° threshold means the same.
         """
-        e = self.edges[self.wrinkle_edges]
-        f = self.flaps[self.wrinkle_edges]
-        a, b, c, d = x[e[:, 0]], x[e[:, 1]], x[f[:, 0]], x[f[:, 1]]
-        axis = b - a
-        n1 = np.cross(axis, c - a)
-        n2 = np.cross(d - a, axis)
-        ang = dihedral_angles(x, e, f)
-        sign = np.sign(np.einsum("ij,ij->i", np.cross(n1, n2), axis))
+        ang, sign = signed_bends(x, self.edges[self.wrinkle_edges], self.flaps[self.wrinkle_edges])
         signed = np.nan_to_num(ang) * sign
         up = np.sqrt(np.mean(np.maximum(signed, 0.0) ** 2))
         down = np.sqrt(np.mean(np.maximum(-signed, 0.0) ** 2))
