@@ -247,12 +247,13 @@ def test_the_fused_wrench_filter_is_the_reference_filter():
     d, cm = cell.data, cell.cm
     args = (d.sensordata, cm.ft_force_adr, cm.ft_torque_adr, d.site_xmat[cm.ft_site],
             d.subtree_com[cm.hand_body], d.site_xpos[cm.ft_site],
-            -9.81 * cm.hand_subtree_mass)  # fmt: skip
+            -9.81 * cm.hand_subtree_mass, cell._flex_wrench)  # fmt: skip
     for _ in range(20):
         mujoco.mj_step(cell.model, d)
         cell._compiled = False
         ref.update(cell._raw_wrench())
         cell._compiled = True
+        cell._sheet_wrench()  # in place on cell._flex_wrench
         cell.ft.apply(wrench_filter_update, *args)
         np.testing.assert_allclose(cell.ft.filtered, ref.filtered, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(cell.ft.drift, ref.drift, rtol=1e-12, atol=1e-15)

@@ -443,9 +443,10 @@ def test_no_randomization_keeps_the_configured_cell():
 
 @pytest.mark.parametrize("subtask", ["CT1-1", "CT1-2"])
 def test_press_starts_touching_the_sheet(subtask):
-    """The press episode starts at touch (reset lowers the tool), and the path has no descent."""
+    """The press episode starts at touch (reset lowers the tool onto the sheet, which may stand
+    off the face), and the path runs along the edge, down only to the face."""
     from paperwrap.sim.scene import press_frame
-    from paperwrap.sim.scripted import TOUCH_FORCE, press_normal_force
+    from paperwrap.sim.scripted import TOUCH_FORCE, _press_geometry, press_normal_force
 
     # The true face, the sensor zeroed exactly: the variation's touch-down (on the estimate,
     # with an F/T bias) is tests/envs/test_variation.py's.
@@ -458,10 +459,18 @@ def test_press_starts_touching_the_sheet(subtask):
         start = env.path.position(0.0)
         # where the tool touched (the start noise moves it a few mm along the edge)
         assert np.linalg.norm(start - cell.tcp_pose()[:3, 3]) < 0.006
-        # The slide alone: the via-points move along the edge, not down onto the face.
+        # The tool stopped where the wrist felt the sheet: on the face, or on the loose arc of
+        # an uncreased fold standing off it (the wrist reads the sheet's push, sim/contacts.py).
+        box = cell.cfg.scene_box
+        frame, _x0, _x1, z_face, z_start = _press_geometry(cell)
+        gap = frame.to_canonical(box.to_local(start))[2] - z_face
+        assert -0.003 < gap < 0.025
+        # The slide: along the edge, and down onto the face by that gap only.
         d = env.path.goal - start
-        assert abs(d @ n) < 0.003 < abs(d @ cell.cfg.scene_box.rotation[:, 0])
-        assert env.path.duration == pytest.approx(4.0, abs=0.2)
+        assert abs(abs(d @ n) - max(gap, 0.0)) < 0.003 < abs(d @ box.rotation[:, 0])
+        # a 4 s slide, after a descent onto the face as long as the gap asks (none from it)
+        t_down = 1.5 * min(max(gap, 0.0) / (z_start - z_face), 1.0)
+        assert env.path.duration == pytest.approx(4.0 + t_down, abs=0.2)
     finally:
         env.close()
 

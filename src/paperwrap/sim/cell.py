@@ -25,6 +25,7 @@ from paperwrap.sim.builder import (
     force_grip_travel,
     press_crease_zone,
 )
+from paperwrap.sim.contacts import flex_contact_wrench
 from paperwrap.sim.paper_state import PaperMonitor, PaperState
 from paperwrap.sim.scene import PatchGeometry
 from paperwrap.step_path import step_path
@@ -48,6 +49,14 @@ class PhysicsBlowUp(BackendFault):
 
     Environments turn this into a clean episode end; the state before the blow-up is lost.
     """
+
+
+def _in_subtree(model: mujoco.MjModel, body: int, root: int) -> bool:
+    while body > 0:
+        if body == root:
+            return True
+        body = int(model.body_parentid[body])
+    return body == root
 
 
 @dataclass(frozen=True)
@@ -113,6 +122,12 @@ class PaperCell:
             # The fingertips and pads load the fold line within the crease zone.
             pads = self._pad_geoms[:2]
             self.monitor.attach_tool(self._pad_geoms, pads, press_crease_zone(cfg))
+        # The geoms the wrist sensor carries: the sheet's contacts on them are added to its
+        # reading, which MuJoCo's sensor leaves out (sim/contacts.flex_contact_wrench).
+        hand = self.cm.hand_body
+        in_hand = [b for b in range(self.model.nbody) if _in_subtree(self.model, b, hand)]
+        self._is_hand = np.isin(self.model.geom_bodyid, in_hand)
+        self._flex_wrench = np.zeros(6)
         self._renderer = None
         self._grasp_idx = np.array(self.cm.grasp_eq, dtype=np.int64)
         # The per-step reads run compiled unless the reference path is asked for.
@@ -124,6 +139,7 @@ class PaperCell:
             self._grasp_kernel = cell_kernels.grasp_force
             self._wrench_kernel = cell_kernels.raw_wrench
             self._ft_kernel = cell_kernels.wrench_filter_update
+            self._flex_kernel = cell_kernels.flex_contact_wrench
             self._grasp_eq = np.array(self.cm.grasp_eq, dtype=np.int64)
 
     # ------------------------------------------------------------------ kinematics
@@ -294,7 +310,7 @@ class PaperCell:
                 self.ft.apply(
                     self._ft_kernel, d.sensordata, cm.ft_force_adr, cm.ft_torque_adr,
                     d.site_xmat[cm.ft_site], d.subtree_com[cm.hand_body],
-                    d.site_xpos[cm.ft_site], -9.81 * cm.hand_subtree_mass,
+                    d.site_xpos[cm.ft_site], -9.81 * cm.hand_subtree_mass, self._sheet_wrench(),
                 )  # fmt: skip
             else:
                 self.ft.update(self._raw_wrench())
@@ -369,15 +385,37 @@ class PaperCell:
             self.slipped = True
 
     # ------------------------------------------------------------------ sensing
+    def _sheet_wrench(self) -> np.ndarray:
+        """(6,) the sheet's contacts on the hand as the wrist sensor would read them (sensor
+        frame); MuJoCo's sensor leaves contacts with a flex out (sim/contacts.py)."""
+        d, cm = self.data, self.cm
+        if not self.has_paper or not d.ncon:
+            self._flex_wrench[:] = 0.0
+            return self._flex_wrench
+        if self._compiled:
+            n, con = d.ncon, d.contact
+            self._flex_kernel(
+                con.geom[:n], con.pos[:n], con.frame[:n], con.friction[:n], con.efc_address[:n],
+                con.dim[:n], d.efc_force, self._is_hand, d.site_xmat[cm.ft_site],
+                d.site_xpos[cm.ft_site], self._flex_wrench,
+            )  # fmt: skip
+            return self._flex_wrench
+        self._flex_wrench[:] = flex_contact_wrench(
+            self.model, d, self._is_hand, d.site_xpos[cm.ft_site],
+            d.site_xmat[cm.ft_site].reshape(3, 3),
+        )  # fmt: skip
+        return self._flex_wrench
+
     def _raw_wrench(self) -> np.ndarray:
-        """F/T at the flange in the sensor frame, hand weight removed (as after setPayload)."""
+        """F/T at the flange in the sensor frame, hand weight removed (as after setPayload),
+        the sheet's contacts on the hand included."""
         d, cm = self.data, self.cm
         if self._compiled:
             out = np.empty(6)
             self._wrench_kernel(
                 d.sensordata, cm.ft_force_adr, cm.ft_torque_adr, d.site_xmat[cm.ft_site],
                 d.subtree_com[cm.hand_body], d.site_xpos[cm.ft_site],
-                -9.81 * cm.hand_subtree_mass, out,
+                -9.81 * cm.hand_subtree_mass, self._sheet_wrench(), out,
             )  # fmt: skip
             return out
         f = d.sensordata[cm.ft_force_adr : cm.ft_force_adr + 3].copy()
@@ -390,7 +428,7 @@ class PaperCell:
         f -= -(R.T @ weight)
         # com × weight for a weight along z (np.cross costs ~20 µs a call at the physics rate).
         t -= -(R.T @ np.array([com[1] * w, -com[0] * w, 0.0]))
-        return np.concatenate([f, t])
+        return np.concatenate([f, t]) + self._sheet_wrench()
 
     def wrench(self) -> np.ndarray:
         """Filtered F/T reading (6,), noise and drift included when enabled."""

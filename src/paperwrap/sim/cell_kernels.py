@@ -1,5 +1,6 @@
-"""Compiled per-physics-step reads of the cell (numba): the wrist reading, the grasp's force,
-the divergence check.
+"""Compiled per-physics-step reads of the cell (numba): the wrist reading (with the sheet's
+contacts on the hand, which MuJoCo's sensors leave out), the grasp's force, the divergence
+check.
 
 Each is a port of the numpy code in :mod:`paperwrap.sim.cell`, which stays the reference
 (``PAPERWRAP_CONTROL=python``); at the physics rate numpy spends most of its time dispatching
@@ -13,20 +14,66 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["grasp_force", "raw_wrench", "state_ok"]
+__all__ = ["flex_contact_wrench", "grasp_force", "raw_wrench", "state_ok"]
 
 
 @njit(cache=True)
-def raw_wrench(sensordata, f_adr, t_adr, xmat, com, site, w, out):
+def flex_contact_wrench(
+    geom, pos, frame, friction, efc_address, dim, efc_force, is_hand, xmat, site, out
+) -> None:
+    """``paperwrap.sim.contacts.flex_contact_wrench`` into ``out`` (6,): what the sheet's
+    contacts on the hand add to the wrist sensor (sensor frame)."""
+    fx = fy = fz = tx = ty = tz = 0.0
+    nhand = is_hand.shape[0]
+    for i in range(geom.shape[0]):
+        adr = efc_address[i]
+        if adr < 0:
+            continue
+        g0, g1 = geom[i, 0], geom[i, 1]
+        h0 = 0 <= g0 < nhand and is_hand[g0]
+        h1 = 0 <= g1 < nhand and is_hand[g1]
+        if h0 and g1 < 0:
+            sign = -1.0  # the frame force is the first side's push on the second
+        elif h1 and g0 < 0:
+            sign = 1.0
+        else:
+            continue
+        d = dim[i]
+        rows = 2 * (d - 1) if d > 1 else 1
+        fn = 0.0
+        for r in range(rows):
+            fn += efc_force[adr + r]
+        t1 = friction[i, 0] * (efc_force[adr] - efc_force[adr + 1]) if d > 1 else 0.0
+        t2 = friction[i, 1] * (efc_force[adr + 2] - efc_force[adr + 3]) if d > 2 else 0.0
+        # world force = frame^T (fn, t1, t2), frame rows: normal, tangent 1, tangent 2
+        wx = sign * (frame[i, 0] * fn + frame[i, 3] * t1 + frame[i, 6] * t2)
+        wy = sign * (frame[i, 1] * fn + frame[i, 4] * t1 + frame[i, 7] * t2)
+        wz = sign * (frame[i, 2] * fn + frame[i, 5] * t1 + frame[i, 8] * t2)
+        ax, ay, az = pos[i, 0] - site[0], pos[i, 1] - site[1], pos[i, 2] - site[2]
+        fx += wx
+        fy += wy
+        fz += wz
+        tx += ay * wz - az * wy
+        ty += az * wx - ax * wz
+        tz += ax * wy - ay * wx
+    # out = -R^T (force, torque), R = xmat (3, 3) row-major: (R^T v)_j = sum_k R[k, j] v_k
+    for j in range(3):
+        out[j] = -(xmat[j] * fx + xmat[3 + j] * fy + xmat[6 + j] * fz)
+        out[3 + j] = -(xmat[j] * tx + xmat[3 + j] * ty + xmat[6 + j] * tz)
+
+
+@njit(cache=True)
+def raw_wrench(sensordata, f_adr, t_adr, xmat, com, site, w, flex, out):
     """``PaperCell._raw_wrench``: the F/T at the flange, sensor frame, the hand's weight ``w``
-    (N, along world z) and its moment about the sensor removed; written to ``out`` (6,)."""
+    (N, along world z) and its moment about the sensor removed, the sheet's contacts on the
+    hand (``flex``, :func:`flex_contact_wrench`) added; written to ``out`` (6,)."""
     # R^T [0, 0, w] = w R[2, :]; the moment (com - site) x [0, 0, w] = [cy w, -cx w, 0], and
     # R^T [u, v, 0] = u R[0, :] + v R[1, :], R = xmat (3, 3) row-major.
     u = (com[1] - site[1]) * w
     v = -(com[0] - site[0]) * w
     for i in range(3):
-        out[i] = sensordata[f_adr + i] + xmat[6 + i] * w
-        out[3 + i] = sensordata[t_adr + i] + (xmat[i] * u + xmat[3 + i] * v)
+        out[i] = sensordata[f_adr + i] + xmat[6 + i] * w + flex[i]
+        out[3 + i] = sensordata[t_adr + i] + (xmat[i] * u + xmat[3 + i] * v) + flex[3 + i]
 
 
 @njit(cache=True)
@@ -66,14 +113,14 @@ def state_ok(warnings, bad, qpos, qvel, max_speed) -> bool:
 
 @njit(cache=True)
 def wrench_filter_update(
-    sensordata, f_adr, t_adr, xmat, com, site, w, bias, drift, filtered, total, noise, noisy,
-    drift_k, noise_std, alpha,
+    sensordata, f_adr, t_adr, xmat, com, site, w, flex, bias, drift, filtered, total, noise,
+    noisy, drift_k, noise_std, alpha,
 ):  # fmt: skip
     """:func:`raw_wrench` then ``FTSensor.update`` in one call: zeroing, drift and noise (the
     12 normals drawn by the caller, drift then noise), the low-pass; ``drift``, ``filtered``
     and ``total`` (the policy-step sum) are updated in place."""
     raw = np.empty(6)
-    raw_wrench(sensordata, f_adr, t_adr, xmat, com, site, w, raw)
+    raw_wrench(sensordata, f_adr, t_adr, xmat, com, site, w, flex, raw)
     for i in range(6):
         x = raw[i] - bias[i]
         if noisy:

@@ -4,9 +4,12 @@ MuJoCo's ``mj_contactForce`` answers one contact per call; at the physics rate a
 contacts that is a Python loop. The solver's constraint forces are already in
 ``data.efc_force``: with the pyramidal friction cone a contact of dimension d has 2(d - 1) rows
 whose forces sum to its normal force (d = 1: one row, the normal force). So every contact's
-normal force is a difference of one cumulative sum, and the loads on the sheet's vertices are a
-bincount. Used to measure the line load a tool puts on a fold line and what the tool meets at
-first contact (docs/cell.md).
+normal force is a sum over its rows, read as one gather, and the loads on the sheet's vertices
+are a bincount. (Not a difference of one cumulative sum: a box contact on a triangle whose
+vertices are all pinned carries ~6e15 N that acts on nothing, and the sum's rounding then
+wipes out every contact after it.) Used to measure the line load a tool puts on a fold line,
+what the tool meets at first contact (docs/cell.md), and the sheet's push on the hand that
+MuJoCo's wrist sensor leaves out (`flex_contact_wrench`).
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-__all__ = ["ContactForces", "contact_forces", "vertex_loads"]
+__all__ = ["ContactForces", "contact_forces", "flex_contact_wrench", "vertex_loads"]
 
 
 class ContactForces:
@@ -69,9 +72,8 @@ def contact_forces(model: mujoco.MjModel, data: mujoco.MjData) -> ContactForces:
     live = adr >= 0
     dim = con.dim[:n][live]
     rows = np.where(dim > 1, 2 * (dim - 1), 1)
-    cum = np.concatenate([[0.0], np.cumsum(data.efc_force[: data.nefc])])
     a = adr[live]
-    normal = cum[a + rows] - cum[a]
+    normal = _row_sums(data.efc_force, a, rows)
     return ContactForces(
         con.geom[:n][live],
         con.vert[:n][live],
@@ -80,6 +82,73 @@ def contact_forces(model: mujoco.MjModel, data: mujoco.MjData) -> ContactForces:
         normal,
         con.frame[:n][live][:, :3],
     )
+
+
+def _row_sums(efc_force: np.ndarray, adr: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Per contact, the sum of its ``rows`` constraint forces from ``adr`` on."""
+    if not len(adr):
+        return np.zeros(0)
+    k = np.arange(int(rows.max()))
+    take = k[None, :] < rows[:, None]
+    idx = np.where(take, adr[:, None] + k[None, :], 0)
+    return np.where(take, efc_force[idx], 0.0).sum(axis=1)
+
+
+def flex_contact_wrench(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    is_hand: np.ndarray,
+    site_pos: np.ndarray,
+    site_mat: np.ndarray,
+) -> np.ndarray:
+    """(6,) what the sheet's contacts on the hand add to a force/torque sensor at the site
+    (force, then torque about the site; sensor frame ``site_mat`` (3, 3)).
+
+    MuJoCo's force and torque sensors read the subtree's external forces from
+    ``mj_rnePostConstraint``, which leaves out contacts with a flex: a tool pressing the sheet
+    feels the sheet (the dynamics has it) while its wrist sensor reads only what the tool
+    meets directly (measured: a 0.5 kg tip pressing a pinned flex with 3.15 N; the force
+    sensor read its weight alone, 4.905 N). Each such contact's force on the hand is decoded
+    from its pyramid rows (normal: their sum; tangent i: μ_i (f_2i − f_2i+1), MuJoCo's
+    ``mju_decodePyramid``); the sensor reads the parent's force on the hand, so the contact
+    force is subtracted. ``is_hand``: (ngeom,) the geoms of the sensor's subtree.
+    """
+    if model.opt.cone != mujoco.mjtCone.mjCONE_PYRAMIDAL:
+        raise ValueError("flex_contact_wrench reads pyramidal cones only (model.opt.cone)")
+    out = np.zeros(6)
+    n = data.ncon
+    if not n:
+        return out
+    con = data.contact
+    geom = con.geom[:n]
+    adr = con.efc_address[:n]
+    g_hand = np.where(geom >= 0, is_hand[np.maximum(geom, 0)], False)
+    flex = geom < 0
+    # One side a hand geom, the other the sheet; the force on the hand is -F for the first
+    # geom (MuJoCo's frame force is the first side's push on the second) and +F for the second.
+    first = g_hand[:, 0] & flex[:, 1]
+    second = g_hand[:, 1] & flex[:, 0]
+    hit = (first | second) & (adr >= 0)
+    if not hit.any():
+        return out
+    dim = con.dim[:n][hit]
+    a = adr[hit]
+    frame = con.frame[:n][hit].reshape(-1, 3, 3)
+    mu = con.friction[:n][hit]
+    f = data.efc_force
+    local = np.zeros((len(a), 3))
+    local[:, 0] = _row_sums(f, a, np.where(dim > 1, 2 * (dim - 1), 1))
+    for i in (0, 1):
+        has = dim > 1 + i
+        local[has, 1 + i] = mu[has, i] * (f[a[has] + 2 * i] - f[a[has] + 2 * i + 1])
+    world = np.einsum("nij,ni->nj", frame, local)
+    on_hand = np.where(first[hit], -1.0, 1.0)[:, None] * world
+    arm = con.pos[:n][hit] - site_pos
+    force = on_hand.sum(axis=0)
+    torque = np.cross(arm, on_hand).sum(axis=0)
+    out[:3] = -(site_mat.T @ force)
+    out[3:] = -(site_mat.T @ torque)
+    return out
 
 
 def vertex_loads(forces: ContactForces, x: np.ndarray, triangles: np.ndarray, geoms) -> np.ndarray:
