@@ -220,15 +220,37 @@ def test_the_compiled_line_load_gate_and_waviness_reproduce_the_reference(
     assert wc == pytest.approx(wp, rel=1e-8, abs=1e-9)
 
 
-@pytest.mark.parametrize(("f_r", "outcome"), [(0.0, "no_crease"), (4.0, "success")])
+@pytest.mark.parametrize(("f_r", "outcome"), [(0.0, "no_crease"), (2.0, "success")])
 def test_bottom_edge_press_creases_only_when_pressed(pressing, f_r, outcome):
     """CT1-1 on medium paper (physics alone): the stroke runs low enough that the fingertips
     load the fold line, and the held end slides up the face, so a touch leaves no crease and
-    a 4 N press creases without tearing (before: 0 N/m on the fold line, tears from 4 N)."""
+    a 2 N press creases without tearing (before: 0 N/m on the fold line, tears from 4 N)."""
     got, load = _constant_press("CT1-1", f_r)
     assert got == outcome
     onset = onset_line_load(MATERIAL_PRESETS["medium"])
     assert bool(load > onset) is (f_r > 0)
+
+
+@pytest.mark.parametrize(("subtask", "material"), [("CT1-1", "medium"), ("CT1-2", "thin")])
+def test_pressing_too_hard_cracks_the_fold_line(pressing, subtask, material):
+    """Past the full-crease load the crease zone's section is at its plastic moment at the
+    tensile strength: a press that loads the fold line beyond it tears there (sim/crease.py)."""
+    from paperwrap.envs import PaperWrapEnv
+    from paperwrap.sim.crease import crack_line_load
+
+    env = PaperWrapEnv(subtask=subtask, material=material, config={"variation": {"scale": 0}})
+    env.reset(seed=1000)
+    a = np.zeros(env.action_space.shape, dtype=np.float32)
+    a[12] = 2.0 * 15.0 / env.cfg.f_max - 1.0
+    info = {}
+    for _ in range(env.cfg.max_steps):
+        *_, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
+    mon = env.cell.monitor
+    env.close()
+    assert info["outcome"] == "tear" and mon.cracked and not info["force_stop"]
+    assert mon.crease_load_max.max() > crack_line_load(MATERIAL_PRESETS[material])
 
 
 @pytest.mark.parametrize("edge", ["bottom", "top"])

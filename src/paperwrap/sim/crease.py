@@ -23,6 +23,13 @@ only in proportion to the crease that the line load pressed onto it:
   elastic-limit radius R_e = t/(2 ε_y) to R = t; elastic unloading at the initial modulus
   (Ramasubramanian & Wang, Int. J. Solids Struct. 44, 2007) keeps φ = 1 − 3 ε_y R / t of the
   fold (0 at q0, 0.99 at q1).
+- **Crack.** q1 is also the most the crease zone carries: in the three-point bending above it
+  takes the zone's section to its full plastic moment at the tensile strength, σ_t t²/4, and a
+  larger line load breaks the outer fibres; the fold line cracks (the reverse-side cracking of
+  over-creased board, Panek, Smith & Coffin, TAPPI J. 2020, rises steeply past a critical
+  creasing severity). A press whose filtered line load on a fold hinge passes q1 tears the
+  sheet there (`PaperMonitor`, latched as any tear). So the full crease is also the crack
+  onset: the window lies between the load that keeps enough of the fold and q1.
 - **Gate.** After each step the plastic bend MuJoCo integrated is accepted on a hinge only up
   to φ of its perfectly plastic value: |p| ← max(|p_before|, φ·|p_MuJoCo|). Off the fold line,
   or without a press, φ = 0 and no bend yields: a fold springs back.
@@ -57,6 +64,7 @@ __all__ = [
     "CREASE_WIDTH_PER_THICKNESS",
     "LOAD_TIME_CONSTANT",
     "MAX_KEPT_BEND",
+    "crack_line_load",
     "crease_constants",
     "crease_fraction",
     "crease_model",
@@ -116,6 +124,12 @@ def onset_line_load(mat: PaperMaterial, width_per_t: float = CREASE_WIDTH_PER_TH
 def full_crease_load(mat: PaperMaterial, width_per_t: float = CREASE_WIDTH_PER_THICKNESS) -> float:
     """Line load [N/m] that presses the crease to R = t: σ_t t² / s, σ_t = T_s / t."""
     return mat.tensile_strength / width_per_t
+
+
+def crack_line_load(mat: PaperMaterial, width_per_t: float = CREASE_WIDTH_PER_THICKNESS) -> float:
+    """Line load [N/m] past which a press cracks the fold line: the crease zone's collapse load
+    at the tensile strength, M = q s / 4 = σ_t t² / 4, i.e. the full-crease load."""
+    return full_crease_load(mat, width_per_t)
 
 
 def crease_fraction(

@@ -29,6 +29,7 @@ from paperwrap.sim.contacts import contact_forces
 from paperwrap.sim.crease import (
     MAX_KEPT_BEND,
     crease_constants,
+    crack_line_load,
     crease_fraction,
     crease_model,
     full_crease_load,
@@ -208,6 +209,9 @@ class PaperMonitor:
             mat.thickness,
             mat.yield_strain,
         )
+        # A press's fold line cracks past the load that takes the crease zone's section to its
+        # full plastic moment at the tensile strength (sim/crease.crack_line_load).
+        self.crack_load = crack_line_load(mat, self.crease_width_per_t)
         self._dt = float(model.opt.timestep)
         self._tool: tuple | None = None
         self.pressing = crease_model() == "pressing"
@@ -243,6 +247,7 @@ class PaperMonitor:
         self.line_load = 0.0  # N/m, this step's line load on the fold line (unfiltered)
         self.torn = False
         self.torn_at_grasp = False
+        self.cracked = False  # the torn latch set by a press cracking the fold line
         self._over = 0
         self.peak_since_read = 0.0
         self.strain_since_read = 0.0
@@ -261,6 +266,15 @@ class PaperMonitor:
             return
         if self._tool is not None and self.patch.kind in ("press", "pinch"):
             self._update_line_load(data)
+            if (
+                self.patch.kind == "press"
+                and len(self.crease_load)
+                and self.crease_load.max() > self.crack_load
+            ):
+                # A pinch squeezes the fold's two leaves flat onto each other, which bounds
+                # its curvature whatever the squeeze: only a press drives the fold line
+                # against the box edge in the three-point bending of sim/crease.py.
+                self.torn = self.cracked = True
         sl = slice(self.bend_adr, self.bend_adr + len(self.edges))
         after = data.plastic[sl]
         if self._compiled:  # the same gate in one loop, in place on MuJoCo's plastic state
