@@ -3,15 +3,17 @@
 The model (paperwrap.sim.crease) has two constants without a published number: the crease
 width in sheet thicknesses and the time constant of the load filter. For each setting (both at
 their values, then each at ×0.5 and ×1.5) this runs the premise sweep's episodes of the given
-subtasks on thin, medium and thick paper at constant target forces (middle gains, scripted
-nominal) under PAPERWRAP_CREASE=pressing, and reports each window: f_low and f_high, the
-smallest and largest swept f_r whose success is above 0.5.
+subtasks on thin, medium and thick paper at the premise sweep's target forces and gains (each
+phase's middle gains, scripted nominal, variation off) under PAPERWRAP_CREASE=pressing, and
+reports each window: f_low and f_high, the smallest and largest swept f_r whose success is
+above 0.5, with the fractions that tore (the fold line cracks past the full-crease load, which
+the crease width scales too).
 
-    python scripts/crease_sensitivity.py [--subtasks CT1-5] [--runs 2] [--json]
+    python scripts/crease_sensitivity.py [--subtasks CT1-1,CT1-2,CT1-5] [--runs 5] [--json]
 
 The scales reach the sweep's worker processes as $PAPERWRAP_CREASE_WIDTH_SCALE and
-$PAPERWRAP_CREASE_TAU_SCALE (paperwrap.sim.crease.crease_constants); about 7 minutes for CT1-5
-at 2 runs on two cores.
+$PAPERWRAP_CREASE_TAU_SCALE (paperwrap.sim.crease.crease_constants); about 20 minutes for the
+three CT1 probes at 5 runs on two cores.
 """
 
 from __future__ import annotations
@@ -21,7 +23,6 @@ import json
 import os
 import time
 
-F_R = (0.0, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 11.0, 15.0, 20.0)  # N
 PAPERS = ("thin", "medium", "thick")
 
 
@@ -36,34 +37,50 @@ SETTINGS = (  # name, crease width scale, load filter scale
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--subtasks", default="CT1-5", help="comma-separated CT1 subtasks")
-    ap.add_argument("--runs", type=int, default=2)
+    ap.add_argument(
+        "--subtasks", default="CT1-1,CT1-2,CT1-5", help="comma-separated CT1 subtasks"
+    )
+    ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     args = ap.parse_args()
     os.environ["PAPERWRAP_CREASE"] = "pressing"
-    from paperwrap.experiments.sweep import premise_windows, run_sweep
+    from tqdm import tqdm
+
+    from paperwrap.experiments.sweep import (
+        PREMISE_F_R,
+        PREMISE_GAIN,
+        premise_windows,
+        run_sweep,
+    )
     from paperwrap.sim.crease import crease_constants
 
     subtasks = args.subtasks.split(",")
     table = []
     t0 = time.time()
-    for name, width_scale, tau_scale in SETTINGS:
+    for name, width_scale, tau_scale in tqdm(SETTINGS, desc="settings"):
         os.environ["PAPERWRAP_CREASE_WIDTH_SCALE"] = str(width_scale)
         os.environ["PAPERWRAP_CREASE_TAU_SCALE"] = str(tau_scale)
         width, tau = crease_constants()
         rows = run_sweep(
-            subtasks, list(PAPERS), len(F_R), args.runs, [0.0], workers=args.workers,
-            f_r_levels=list(F_R), progress=False, variation_scale=0.0,
+            subtasks, list(PAPERS), len(PREMISE_F_R), args.runs, [0.0], workers=args.workers,
+            f_r_levels=list(PREMISE_F_R), kp_fixed=PREMISE_GAIN, progress=False,
+            variation_scale=0.0,
         )  # fmt: skip
         for w in premise_windows(rows):
-            w = {"setting": name, "crease_width_per_t": width, "load_time_constant": tau, **w}
+            mine = [r for r in rows if r.subtask == w["subtask"] and r.paper == w["paper"]]
+            torn = [r.f_r for r in mine if r.tear > 0.5]
+            w = {
+                "setting": name, "crease_width_per_t": width, "load_time_constant": tau, **w,
+                "f_tear": min(torn) if torn else None,
+                "success": [round(r.success, 2) for r in mine],
+            }  # fmt: skip
             table.append(w)
-            print(f"{name:20s} {w['subtask']} {w['paper']:6s} f_low {w['f_low']} f_high "
-                  f"{w['f_high']}")  # fmt: skip
+            tqdm.write(f"{name:20s} {w['subtask']} {w['paper']:6s} f_low {w['f_low']} f_high "
+                       f"{w['f_high']} mostly tears from {w['f_tear']}")  # fmt: skip
     print(f"{time.time() - t0:.0f} s")
     if args.json:
-        print(json.dumps({"f_r": list(F_R), "runs": args.runs, "windows": table}))
+        print(json.dumps({"f_r": list(PREMISE_F_R), "runs": args.runs, "windows": table}))
 
 
 if __name__ == "__main__":

@@ -44,10 +44,10 @@ The crease then lives in MuJoCo's own plastic state, so the springback read
 
 **Not yet the default.** ``PAPERWRAP_CREASE=pressing`` switches it on; the default
 (``geometric``) is MuJoCo's bend plasticity alone, as the committed policies were trained. The
-premise windows are not yet what issue 24 asks (docs/cell.md: not ordered by thickness, no tear
-from too much force, none on the vertical press for medium and thick paper), so switching the
-default waits for that and for the one retrain; the behaviour hash (paperwrap.rl.behaviour)
-keys its cache on this variable.
+premise windows are not yet what issue 24 asks (docs/cell.md: at the middle gains thick paper
+never creases before the force limit, the windows are narrow and not ordered by thickness, and
+they do not survive ±50 % of the crease width), so switching the default waits for that and for
+the one retrain; the behaviour hash (paperwrap.rl.behaviour) keys its cache on this variable.
 """
 
 from __future__ import annotations

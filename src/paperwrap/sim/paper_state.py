@@ -28,8 +28,8 @@ from paperwrap.config import CellConfig
 from paperwrap.sim.contacts import contact_forces
 from paperwrap.sim.crease import (
     MAX_KEPT_BEND,
-    crease_constants,
     crack_line_load,
+    crease_constants,
     crease_fraction,
     crease_model,
     full_crease_load,
