@@ -182,6 +182,15 @@ def test_thickness_and_grammage_scale_the_sheet():
         assert env.cell.monitor.tear_threshold == pytest.approx(
             base.cell.monitor.tear_threshold * ts
         )
+        # The reads follow the sheet: the set's bend stiffness and the crease loads, and the
+        # springback copy bends as stiffly as the scaled sheet it reads.
+        mon0, mon1 = base.cell.monitor, env.cell.monitor
+        np.testing.assert_allclose(mon1._bend_k, mon0._bend_k * ts**3, rtol=1e-12)
+        assert mon1.crack_load == pytest.approx(mon0.crack_load * ts)
+        assert mon1._set_constants[0] == pytest.approx(mon0._set_constants[0] * ts)
+        np.testing.assert_allclose(
+            mon1._springback_model()[0].flex_bending, m1.flex_bending, rtol=1e-9
+        )
         ids = m0.flex_vertbodyid
         np.testing.assert_allclose(m1.body_mass[ids], m0.body_mass[ids] * gs, rtol=1e-12)
         # A later episode draws afresh from the built masses, not from the last draw's.

@@ -398,3 +398,28 @@ def test_a_force_grip_pinch_squeezes_with_its_setting_and_an_open_one_leaves_no_
     else:
         assert squeezed.size == 0 or squeezed.max() < 0.2 * grip / 0.020
     cell.close()
+
+
+def test_material_scales_move_the_reads_and_do_not_compound():
+    from paperwrap.config import CellConfig
+    from paperwrap.sim import PaperCell
+    from paperwrap.sim.crease import crack_line_load
+
+    cell = PaperCell(CellConfig(), "press")
+    try:
+        mon = cell.monitor
+        tear, k, mat = mon.tear_threshold, mon._bend_k.copy(), mon.mat
+        for _ in range(2):  # twice: from the nominal paper each time
+            mon.set_material_scales(young=1.1, strength=0.9, thickness=1.05)
+        assert mon.tear_threshold == pytest.approx(tear * 0.9 * 1.05)
+        np.testing.assert_allclose(mon._bend_k, k * 1.1 * 1.05**3, rtol=1e-12)
+        assert mon.mat.young == pytest.approx(mat.young * 1.1)
+        assert mon.crack_load == pytest.approx(crack_line_load(mat) * 0.9 * 1.05)
+        assert mon._set_constants[0] == pytest.approx(onset_line_load(mat) * 1.1 * 1.05)
+        mon.set_material_scales()
+        assert mon.tear_threshold == pytest.approx(tear) and mon.mat.young == mat.young
+        for bad in (0.0, float("nan"), 3.0):
+            with pytest.raises(ValueError, match=r"outside 0\.5-2"):
+                mon.set_material_scales(young=bad)
+    finally:
+        cell.close()

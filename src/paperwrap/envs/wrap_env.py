@@ -373,7 +373,9 @@ class PaperWrapEnv(gym.Env):
         bending stiffness (both ∝ E) and the tear threshold (∝ strength) of the nominal paper,
         which keeps the calibration of the nominal material (sim/calibration.py) valid. The
         thickness scales the membrane stiffness (∝ t), the bending stiffness (∝ t³) and the
-        tear threshold (strength per width ∝ t); the grammage the vertex masses.
+        tear threshold (strength per width ∝ t); the grammage the vertex masses. The paper's
+        reads follow the same scales (``PaperMonitor.set_material_scales``: the tension read,
+        the crease model's loads and the set's bend stiffness).
         Returns the start sheet for this episode.
         """
         rnd = self.cfg.randomization
@@ -404,16 +406,13 @@ class PaperWrapEnv(gym.Env):
                 self._nominal_stiffness is None
                 or self._nominal_stiffness[0].shape != m.flex_stiffness.shape
             ):
-                self._nominal_stiffness = (
-                    m.flex_stiffness.copy(),
-                    m.flex_bending.copy(),
-                    float(mon.tear_threshold),
-                )
-            stiff, bend, tear = self._nominal_stiffness
+                self._nominal_stiffness = (m.flex_stiffness.copy(), m.flex_bending.copy())
+            stiff, bend = self._nominal_stiffness
             ts = v.thickness_scale
             m.flex_stiffness[:] = stiff * e_scale * ts
             m.flex_bending[:] = bend * e_scale * ts**3
-            mon.tear_threshold = tear * strength_scale * ts
+            # and the paper's reads follow: tear threshold, tension, the crease model's loads
+            mon.set_material_scales(young=e_scale, strength=strength_scale, thickness=ts)
             self._scale_sheet_mass(v.grammage_scale)
         self.episode_draws = {
             "box_shift_m": shift.tolist(),

@@ -180,7 +180,6 @@ class PaperMonitor:
             self._e1 = np.ascontiguousarray(self.edges[:, 1], dtype=np.int64)
             self.dm_inv = np.ascontiguousarray(self.dm_inv)
             self.length0 = np.ascontiguousarray(self.length0)
-            self._k = mat.young * mat.thickness / (1.0 - mat.poisson**2)
             from paperwrap.sim.sheet_kernels import dihedral_rms_deg
 
             self._dihedral = dihedral_rms_deg
@@ -231,7 +230,43 @@ class PaperMonitor:
             from paperwrap.sim import sheet_kernels
 
             self._kernels = sheet_kernels
+        self._nominal_material = mat
+        self._nominal_tear = self.tear_threshold
+        self._nominal_bend_k = self._bend_k.copy()
+        self._k = mat.young * mat.thickness / (1.0 - mat.poisson**2)
         self.reset()
+
+    def set_material_scales(
+        self, young: float = 1.0, strength: float = 1.0, thickness: float = 1.0
+    ) -> None:
+        """Read the sheet as the nominal paper with its modulus, strength and thickness scaled
+        (an episode's material spread, whose compiled stiffness the environment scales the same
+        way): the tear threshold (strength per width ∝ strength · t, on the nominal
+        calibration), the membrane tension read (∝ E t), the set's bend stiffness (∝ E t³) and
+        the crease model's onset (∝ E t), full-crease and crack loads (∝ strength · t). Each
+        call starts from the nominal paper, so scales do not compound."""
+        for name, k in (("young", young), ("strength", strength), ("thickness", thickness)):
+            if not (math.isfinite(k) and 0.5 <= k <= 2.0):
+                raise ValueError(f"{name} scale {k} is outside 0.5-2 (a spread about the paper)")
+        base = self._nominal_material
+        self.mat = base.model_copy(
+            update={
+                "young": base.young * young,
+                "thickness": base.thickness * thickness,
+                "tensile_strength": base.tensile_strength * strength * thickness,
+            }
+        )
+        self.tear_threshold = self._nominal_tear * strength * thickness
+        mat = self.mat
+        self._k = mat.young * mat.thickness / (1.0 - mat.poisson**2)
+        self._bend_k = self._nominal_bend_k * young * thickness**3
+        self._set_constants = (
+            onset_line_load(mat, self.crease_width_per_t),
+            full_crease_load(mat, self.crease_width_per_t),
+            mat.thickness,
+            mat.yield_strain,
+        )
+        self.crack_load = crack_line_load(mat, self.crease_width_per_t)
 
     def attach_tool(self, tool_geoms: np.ndarray, pad_geoms: np.ndarray, zone: float) -> None:
         """The geoms that press the fold line (their contacts load it), the pad boxes whose
@@ -533,9 +568,11 @@ class PaperMonitor:
     _sb_cache: tuple | None = None
 
     def _springback_model(self) -> tuple[mujoco.MjModel, mujoco.MjData, np.ndarray]:
-        """Paper-only copy of the sheet: same mesh, material and plastic state."""
-        if self._sb_cache is not None:
-            model, data, qadr = self._sb_cache
+        """Paper-only copy of the sheet: same mesh, material (with this episode's scales) and
+        plastic state."""
+        key = (self.mat.young, self.mat.thickness)
+        if self._sb_cache is not None and self._sb_cache[3] == key:
+            model, data, qadr, _key = self._sb_cache
             mujoco.mj_resetData(model, data)
             return model, data, qadr
         mesh = self.patch.mesh
@@ -594,5 +631,5 @@ class PaperMonitor:
             if not held[i]:
                 qadr[i] = [model.jnt_qposadr[model.joint(f"s{i}_{k}").id] for k in range(3)]
         self._sb_rest = x0.copy()
-        self._sb_cache = (model, data, qadr)
+        self._sb_cache = (model, data, qadr, key)
         return model, data, qadr
