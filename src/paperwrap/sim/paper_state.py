@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass
 import mujoco
 import numpy as np
 
-from paperwrap.config import CellConfig
+from paperwrap.config import CellConfig, PaperMaterial
 from paperwrap.sim.contacts import contact_forces
 from paperwrap.sim.crease import (
     MAX_KEPT_BEND,
@@ -201,16 +201,6 @@ class PaperMonitor:
         row = np.flatnonzero(np.isclose(v, fold_v) & span_vert)
         self.fold_verts = row[np.argsort(mesh.uv[row, 0])]
         self.crease_width_per_t, self.load_time_constant = crease_constants()
-        # (q0, q1, t, ε_y) of crease.crease_fraction, for the compiled set
-        self._set_constants = (
-            onset_line_load(mat, self.crease_width_per_t),
-            full_crease_load(mat, self.crease_width_per_t),
-            mat.thickness,
-            mat.yield_strain,
-        )
-        # A press's fold line cracks past the load that takes the crease zone's section to its
-        # full plastic moment at the tensile strength (sim/crease.crack_line_load).
-        self.crack_load = crack_line_load(mat, self.crease_width_per_t)
         self._dt = float(model.opt.timestep)
         self._tool: tuple | None = None
         self.pressing = crease_model() == "pressing"
@@ -233,7 +223,7 @@ class PaperMonitor:
         self._nominal_material = mat
         self._nominal_tear = self.tear_threshold
         self._nominal_bend_k = self._bend_k.copy()
-        self._k = mat.young * mat.thickness / (1.0 - mat.poisson**2)
+        self._derive_loads(mat)
         self.reset()
 
     def set_material_scales(
@@ -257,9 +247,15 @@ class PaperMonitor:
             }
         )
         self.tear_threshold = self._nominal_tear * strength * thickness
-        mat = self.mat
-        self._k = mat.young * mat.thickness / (1.0 - mat.poisson**2)
         self._bend_k = self._nominal_bend_k * young * thickness**3
+        self._derive_loads(self.mat)
+
+    def _derive_loads(self, mat: PaperMaterial) -> None:
+        """What the reads take from the material: the membrane stiffness of the tension read,
+        (q0, q1, t, ε_y) of crease.crease_fraction for the compiled set, and the crack load (a
+        press's fold line cracks past the load that takes the crease zone's section to its full
+        plastic moment at the tensile strength, sim/crease.crack_line_load)."""
+        self._k = mat.young * mat.thickness / (1.0 - mat.poisson**2)
         self._set_constants = (
             onset_line_load(mat, self.crease_width_per_t),
             full_crease_load(mat, self.crease_width_per_t),
