@@ -69,8 +69,10 @@ def test_reset_after_a_torn_episode_replays_a_fresh_env_step_for_step():
 
     fresh, used = (PaperWrapEnv(subtask="FT-3", material="thin") for _ in range(2))
     try:
-        # Bang-bang gains tear the thin sheet next to its pinned row (at step 12 for these seeds).
+        # A sheet that tears at the first pull (this env's tear threshold cut to 5 N/m): the
+        # next reset must bring the paper's reads back with the rest.
         used.reset(seed=2)
+        used.cell.monitor.tear_threshold = 5.0
         rng = np.random.default_rng(2)
         for _ in range(60):
             *_, term, trunc, info = used.step(np.sign(rng.uniform(-1, 1, 13)).astype(np.float32))

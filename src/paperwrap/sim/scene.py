@@ -234,7 +234,7 @@ def patch_geometry(cfg: CellConfig, kind: str) -> PatchGeometry:
         local = np.zeros((len(u), 3))
         local[:, 0] = u
         if kind == "fold":
-            local[:, 1] = -W / 2 - v
+            local[:, 1] = -W / 2 - r - v
             local[:, 2] = r
             pinned = np.isclose(v, 0.0)
             top_lo = mesh.fold_rows[1]

@@ -157,7 +157,7 @@ def start_pose(cell) -> np.ndarray:
     r = cell.cfg.physics.paper_radius
     flap = cell.cfg.flap_length
     if cell.kind == "fold":
-        p = np.array([0.0, -W / 2 - flap, r + GRASP_HANG])
+        p = np.array([0.0, -W / 2 - r - flap, r + GRASP_HANG])
     elif cell.kind == "press":
         # Above the unpressed sheet's bulge, in from the edge so the pads clear the corner.
         frame, x0, _x1, _z_face, z_start = _press_geometry(cell)
@@ -177,10 +177,10 @@ def _fold_path(cell, prm: ScriptedParams) -> tuple[list, float]:
     _L, W, H = cell.cfg.scene_box.size
     r = cell.cfg.physics.paper_radius
     flap = cell.cfg.flap_length
-    R = flap - H + prm.reach_offset  # radius about the top edge that keeps the flap taut
+    R = flap - H - r + prm.reach_offset  # radius about the top edge that keeps the flap taut
     y_face = -W / 2
     hang = GRASP_HANG
-    pts = [(0.0, np.array([0.0, y_face - flap, r + hang]))]
+    pts = [(0.0, np.array([0.0, y_face - r - flap, r + hang]))]
     # Lift to the height of the top edge, then swing over it on a circle of radius R.
     pts.append((1.5, np.array([0.0, y_face - R, H + hang + 0.01])))
     n_arc = 12
