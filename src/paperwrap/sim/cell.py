@@ -51,14 +51,6 @@ class PhysicsBlowUp(BackendFault):
     """
 
 
-def _in_subtree(model: mujoco.MjModel, body: int, root: int) -> bool:
-    while body > 0:
-        if body == root:
-            return True
-        body = int(model.body_parentid[body])
-    return body == root
-
-
 @dataclass(frozen=True)
 class SheetState:
     """The sheet alone: where its vertices are and what it remembers (plastic state, tear).
@@ -124,9 +116,11 @@ class PaperCell:
             self.monitor.attach_tool(self._pad_geoms, pads, press_crease_zone(cfg))
         # The geoms the wrist sensor carries: the sheet's contacts on them are added to its
         # reading, which MuJoCo's sensor leaves out (sim/contacts.flex_contact_wrench).
-        hand = self.cm.hand_body
-        in_hand = [b for b in range(self.model.nbody) if _in_subtree(self.model, b, hand)]
-        self._is_hand = np.isin(self.model.geom_bodyid, in_hand)
+        in_hand = np.zeros(self.model.nbody, dtype=bool)
+        in_hand[self.cm.hand_body] = True
+        for b in range(self.cm.hand_body + 1, self.model.nbody):  # MuJoCo lists parents first
+            in_hand[b] = in_hand[self.model.body_parentid[b]]
+        self._is_hand = in_hand[self.model.geom_bodyid]
         self._flex_wrench = np.zeros(6)
         self._renderer = None
         self._grasp_idx = np.array(self.cm.grasp_eq, dtype=np.int64)

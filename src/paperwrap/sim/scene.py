@@ -234,6 +234,9 @@ def patch_geometry(cfg: CellConfig, kind: str) -> PatchGeometry:
         local = np.zeros((len(u), 3))
         local[:, 0] = u
         if kind == "fold":
+            # The mid-surface lies r (the collision radius) off the side face, as it lies r
+            # above the table: on the face, the box's contacts on the pinned row's triangles
+            # (almost no effective mass, 2.5e16 N) pushed their free vertices through the table.
             local[:, 1] = -W / 2 - r - v
             local[:, 2] = r
             pinned = np.isclose(v, 0.0)
