@@ -345,6 +345,58 @@ def test_hybrid_integral_resets_across_a_position_only_phase():
     np.testing.assert_array_equal(ctl.integral, np.zeros(6))
 
 
+def test_hybrid_integral_is_bounded_by_the_free_space_speed_of_the_target():
+    # Pushing a yielding flap: 8 N wanted, 2 N felt, for seconds.
+    n = _unit([0.0, 0.0, -1.0])
+    S = selection_matrix(n)
+    f_d = np.concatenate([8.0 * n, np.zeros(3)])
+    f_e = np.concatenate([6.0 * n, np.zeros(3)])
+    g = _gains(kf=1e-3, ki=10.0)
+    bounded, free = HybridController(max_linear_speed=1.0), HybridController(max_linear_speed=1.0)
+    for _ in range(2000):
+        cmd = bounded.step(np.zeros(6), np.zeros(6), f_e, S, g, DT, f_desired=f_d)
+        free.step(np.zeros(6), np.zeros(6), f_e, S, g, DT)
+    # The integral adds at most Kp_f |f_idl| = 8 mm/s, not the fixed 20 mm/s clamp.
+    assert np.linalg.norm(bounded.integral_term[:3]) == pytest.approx(8e-3)
+    assert np.linalg.norm(free.integral_term[:3]) == pytest.approx(0.02)
+    np.testing.assert_allclose(cmd[:3], (6e-3 + 8e-3) * n, atol=1e-12)
+    # No target, no integral (f_r = 0 never winds up).
+    ctl = HybridController()
+    for _ in range(100):
+        ctl.step(np.zeros(6), np.zeros(6), f_e, S, g, DT, f_desired=np.zeros(6))
+    np.testing.assert_array_equal(ctl.integral_term, np.zeros(6))
+
+
+def test_hybrid_integral_resets_when_the_force_passes_its_target():
+    n = _unit([1.0, 0.0, -1.0])
+    S = selection_matrix(n)
+    f_d = np.concatenate([15.0 * n, np.zeros(3)])
+    g = _gains(kf=1e-3, ki=10.0)
+    ctl = HybridController(max_linear_speed=1.0)
+    for _ in range(500):
+        ctl.step(np.zeros(6), np.zeros(6), f_d * 0.8, S, g, DT, f_desired=f_d)
+    assert ctl.integral_term[:3] @ n > 0.01  # wound up pushing towards the face
+    # The face is met: 3 N over the target. The wound-up push is dropped in that step, and
+    # the integral starts again from the new error alone.
+    over = np.concatenate([-3.0 * n, np.zeros(3)])
+    cmd = ctl.step(np.zeros(6), np.zeros(6), over, S, g, DT, f_desired=f_d)
+    np.testing.assert_allclose(ctl.integral[:3], -3.0 * n * DT, atol=1e-15)
+    assert cmd[:3] @ n < 0  # backs off at once
+    # A plain integral keeps pushing into the face for many steps.
+    plain = HybridController(max_linear_speed=1.0)
+    for _ in range(500):
+        plain.step(np.zeros(6), np.zeros(6), f_d * 0.8, S, g, DT)
+    assert plain.step(np.zeros(6), np.zeros(6), over, S, g, DT)[:3] @ n > 0
+
+
+def test_hybrid_rejects_a_nonfinite_target():
+    with pytest.raises(ValueError, match="f_desired"):
+        HybridController().step(
+            np.zeros(6), np.zeros(6), np.zeros(6), np.eye(6), _gains(), DT,
+            f_desired=np.full(6, math.nan),
+        )  # fmt: skip
+
+
 def test_hybrid_output_is_speed_clipped_keeping_direction():
     ctl = HybridController(max_linear_speed=0.1, max_angular_speed=0.5)
     g = _gains(kp=1e9, kf=1e9, kd=1e3, ki=1e6)

@@ -346,10 +346,11 @@ def _mul(a, b):
 
 
 @njit(cache=True)
-def hybrid_step(e_p, de_p, e_f, S, kp, kf, kd_ratio, ki_ratio, dt, limits, state, F_prev):
-    """HybridController.step. ``limits``: max linear / angular speed, max linear / angular
-    integral term, the reset distance. ``state``: [integral (6), integral_term (6), has_prev];
-    ``F_prev`` the last force projector (both updated in place). Returns (cmd, status)."""
+def hybrid_step(e_p, de_p, e_f, f_d, S, kp, kf, kd_ratio, ki_ratio, dt, limits, state, F_prev):
+    """HybridController.step with ``f_desired = f_d``. ``limits``: max linear / angular speed,
+    max linear / angular integral term, the reset distance. ``state``: [integral (6),
+    integral_term (6), has_prev]; ``F_prev`` the last force projector (both updated in place).
+    Returns (cmd, status)."""
     for i in range(6):
         e_p[i] = min(max(e_p[i], -_BIG), _BIG)
         de_p[i] = min(max(de_p[i], -_BIG), _BIG)
@@ -374,6 +375,22 @@ def hybrid_step(e_p, de_p, e_f, S, kp, kf, kd_ratio, ki_ratio, dt, limits, state
     state[12] = 1.0
     Fe = _matvec(F, e_f)
     Fi = _matvec(F, integral)
+    fd = np.empty(6)
+    for i in range(6):
+        fd[i] = min(max(f_d[i], -_BIG), _BIG)
+    Ffd = _matvec(F, fd)
+    vmaxes = np.empty(2)
+    for b in range(2):
+        lo = 3 * b
+        # The force passed its target: reset the block (Clegg's reset integrator).
+        if Fe[lo] * Fi[lo] + Fe[lo + 1] * Fi[lo + 1] + Fe[lo + 2] * Fi[lo + 2] < 0.0:
+            for i in range(lo, lo + 3):
+                Fi[i] = 0.0
+        # Bound: the proportional law's free-space speed |F Kp_f f_idl|.
+        free = np.empty(3)
+        for k in range(3):
+            free[k] = _mul(kf[lo + k], Ffd[lo + k])
+        vmaxes[b] = min(limits[2 + b], math.sqrt(free[0] ** 2 + free[1] ** 2 + free[2] ** 2))
     for i in range(6):
         integral[i] = min(max(Fi[i] + _mul(Fe[i], dt), -_BIG), _BIG)
     term = np.empty(6)
@@ -381,7 +398,7 @@ def hybrid_step(e_p, de_p, e_f, S, kp, kf, kd_ratio, ki_ratio, dt, limits, state
         term[i] = _mul(_mul(kf[i], ki_ratio), integral[i])
     for b in range(2):
         lo = 3 * b
-        vmax = limits[2 + b]
+        vmax = vmaxes[b]
         n = math.sqrt(term[lo] ** 2 + term[lo + 1] ** 2 + term[lo + 2] ** 2)
         if n > vmax:
             for i in range(lo, lo + 3):
@@ -511,8 +528,10 @@ def substep_kernel(
         f_err[i] = f_idl[i] - applied[i]
         f_err[3 + i] = 0.0 - applied[3 + i]
     S_task = _matmul(_matmul(B.T.copy(), S), B)
+    f_d = np.zeros(6)
+    f_d[:3] = f_idl
     cmd_task, status = hybrid_step(
-        _tmatvec(B, pe), _tmatvec(B, pe_rate), _tmatvec(B, f_err), S_task,
+        _tmatvec(B, pe), _tmatvec(B, pe_rate), _tmatvec(B, f_err), _tmatvec(B, f_d), S_task,
         kp, kf, gains_ratio[0], gains_ratio[1], dt, limits, state, F_prev,
     )  # fmt: skip
     if status < 0:

@@ -36,6 +36,20 @@ subspace turns by more than ``reset_angle_deg`` (default 30 deg) between steps -
 subtask, or ``f_idl`` swinging round -- the integral is reset: force accumulated along the old
 axis says nothing about the new one.
 
+Contact transitions (given ``f_desired``).  Pushing a yielding flap before it meets the box,
+the error stays large for seconds; a free integral then winds up to several times the
+proportional speed and the tool hits the face fast enough to overshoot to the force limit
+(thick top-edge press at f_r = 8 N: 30 N, the integral at 14 mm/s over a 2.7 mm/s
+proportional term).  Two standard remedies, both on the integral alone:
+
+- the integral's term is bounded by the proportional law's own free-space speed
+  ``|(I - S) Kp_f f_idl|`` per block, so the integral at most doubles the approach speed the
+  gains choose (a bound set by the step's gains and target, not by a new constant);
+- reset control (Clegg's reset integrator; Beker, Hollot and Chait, "Fundamental properties
+  of reset control systems", Automatica 40, 2004): a block's integral is zeroed when the
+  force error turns against it, i.e. when the force passes its target, so the wound-up
+  approach speed does not carry on into the face.
+
 Output: the linear and angular blocks are scaled down (direction kept, so clipping never adds
 motion across the force axis) to ``max_linear_speed`` / ``max_angular_speed``.  Intermediate
 products are bounded at ``1e100`` so that absurd gains or errors saturate instead of
@@ -206,6 +220,7 @@ class HybridController:
         S: ArrayLike,
         gains: HybridGains,
         dt: float,
+        f_desired: ArrayLike | None = None,
     ) -> FloatArray:
         """One physics step of the control law.
 
@@ -217,6 +232,9 @@ class HybridController:
             S: position-selection matrix, 6x6, all in the same frame as the errors.
             gains: this policy step's gains.
             dt: physics time step, s.
+            f_desired: ``f_idl`` (6,) in the errors' frame. Given, the integral is bounded
+                by the proportional law's free-space speed and reset when the force passes
+                its target (module docstring); ``None`` keeps the fixed clamps alone.
 
         Returns:
             Velocity twist ``[v (m/s), w (rad/s)]``, shape (6,), within the speed limits.
@@ -245,13 +263,19 @@ class HybridController:
         self._force_proj = F
 
         # Integrate only the force-controlled part, inside the current force subspace.
-        integral = _bounded(F @ self._integral + _mul(F @ e_f, np.full(6, dt)))
+        Fe = F @ e_f
+        stored = F @ self._integral
+        bounds = [self.max_integral_linear, self.max_integral_angular]
+        if f_desired is not None:
+            free = _mul(gains.kp_force, F @ _bounded(as_finite(f_desired, (6,), "f_desired")))
+            for b, block in enumerate((slice(0, 3), slice(3, 6))):
+                if float(Fe[block] @ stored[block]) < 0.0:  # the force passed its target
+                    stored[block] = 0.0
+                bounds[b] = min(bounds[b], float(np.linalg.norm(free[block])))
+        integral = _bounded(stored + _mul(Fe, np.full(6, dt)))
         ki = gains.ki_force
         term = _mul(ki, integral)
-        for block, vmax in (
-            (slice(0, 3), self.max_integral_linear),
-            (slice(3, 6), self.max_integral_angular),
-        ):
+        for block, vmax in zip((slice(0, 3), slice(3, 6)), bounds, strict=True):
             n = float(np.linalg.norm(term[block]))
             if n > vmax:  # back-calculate: keep the integral where its term sits at the bound
                 integral[block] *= vmax / n

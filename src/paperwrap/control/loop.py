@@ -182,12 +182,15 @@ class PythonInnerLoop:
         else:
             f_idl = f_r * direction
             S = selection_matrix(direction)
-        f_err = force_error(np.concatenate([f_idl, np.zeros(3)]), applied)
+        f_desired = np.concatenate([f_idl, np.zeros(3)])
+        f_err = force_error(f_desired, applied)
         # The gains are diagonal in the task frame (as Yoshikawa's hybrid control), so one gain
         # means the same motion on every subtask of the phase.
         B = spec.task_frame
         Bt = B.T
-        cmd = B @ self.controller.step(Bt @ pe, Bt @ pe_rate, Bt @ f_err, Bt @ S @ B, gains, dt)
+        cmd = B @ self.controller.step(
+            Bt @ pe, Bt @ pe_rate, Bt @ f_err, Bt @ S @ B, gains, dt, f_desired=Bt @ f_desired
+        )
         self.T_cmd = leash(self.T_cmd, T, spec.leash_m, spec.leash_rad)
         q_t, code = safe_joint_command(
             cmd,
