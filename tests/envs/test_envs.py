@@ -496,7 +496,7 @@ def test_press_touch_down_stops_in_free_air_below_the_face():
 
 
 @pytest.mark.parametrize("yaw_deg", [-0.5, 0.5])
-def test_vertical_press_held_end_slides_along_the_face_only(yaw_deg):
+def test_vertical_press_held_end_slides_along_the_face_only(yaw_deg, monkeypatch):
     """CT1-5's held end is the sheet beyond the patch: it follows the sheet away from the edge
     (so pressing the bulge flat does not buckle it) and stays put across that direction, also
     on a box yawed off the world axes (a bare world-axis rail jammed at −0.3° and wrinkled)."""
@@ -530,5 +530,9 @@ def test_vertical_press_held_end_slides_along_the_face_only(yaw_deg):
         assert info["outcome"] != "wrinkle"
     finally:
         env.close()
-    # Top- and bottom-edge presses keep the fixed hold.
-    assert _hold_rail(PaperWrapEnv(subtask="CT1-1").cell_cfg, "press") is None
+    # Top- and bottom-edge presses slide their held ends too under the pressing crease model,
+    # and keep the fixed hold under the geometric one (the committed policies' cell).
+    cfg = PaperWrapEnv(subtask="CT1-1").cell_cfg
+    assert _hold_rail(cfg, "press") is not None
+    monkeypatch.setenv("PAPERWRAP_CREASE", "geometric")
+    assert _hold_rail(cfg, "press") is None

@@ -85,9 +85,14 @@ def _params(env):
     )
 
 
-def test_the_press_approaches_the_estimated_face_and_stops_on_the_real_one():
+def test_the_press_approaches_the_estimated_face_and_stops_on_the_real_one(monkeypatch):
     """A top-edge press whose estimate puts the top face 4 mm low or high still stops on the
-    true sheet: the tool ends where it ends without the error, not at the estimate."""
+    true sheet: the tool ends where it ends without the error, not at the estimate.
+
+    On the geometric model's start sheet, which lies flat on the face: under pressing the
+    uncreased flap arches, and the estimate's few millimetres along the face land the tool
+    on another height of the arch (2.7 mm apart on seed 0), which is not what this tests."""
+    monkeypatch.setenv("PAPERWRAP_CREASE", "geometric")
     heights = {}
     for name, cfg in (
         ("truth", {"variation": {"scale": 0.0}}),
@@ -236,7 +241,7 @@ def test_the_press_starts_over_the_face_where_the_estimate_puts_it():
     """The cell's reset puts the arm over the true face; under the estimate the press moves
     over the estimated one first, so its offset from the edge is the estimate's."""
     from paperwrap.sim.scene import press_frame
-    from paperwrap.sim.scripted import PRESS_EDGE_OFFSET
+    from paperwrap.sim.scripted import press_edge_offset
 
     cfg = {**_only(box_position=0.004), "randomization": {"start_noise": 0.0}}
     env = PaperWrapEnv(subtask="CT1-2", config=cfg)
@@ -251,8 +256,9 @@ def test_the_press_starts_over_the_face_where_the_estimate_puts_it():
             frame = press_frame(cell_cfg)
             return frame.to_canonical(cell_cfg.scene_box.to_local(p))[1]
 
+        stroke = press_edge_offset(env.cell)  # 7 mm in from the top edge under pressing
         assert abs(env.variation.box_position[1]) > 1.5e-3
-        assert offset(env.plan_cfg) == pytest.approx(PRESS_EDGE_OFFSET, abs=5e-4)
-        assert abs(offset(env.cell_cfg) - PRESS_EDGE_OFFSET) > 1e-3
+        assert offset(env.plan_cfg) == pytest.approx(stroke, abs=5e-4)
+        assert abs(offset(env.cell_cfg) - stroke) > 1e-3
     finally:
         env.close()

@@ -67,14 +67,20 @@ def test_normal_forces_survive_a_huge_force_before_them(pressed):
     # cumulative sum over the rows then rounds every later contact to 0.
     m, d = pressed.model, pressed.data
     live = np.flatnonzero(d.contact.efc_address[: d.ncon] >= 0)
+    ref = np.zeros(6)
+    loaded = []
+    for k, i in enumerate(live[1:], start=1):  # k: the index among the live contacts
+        mujoco.mj_contactForce(m, d, int(i), ref)
+        if ref[0] > 0:
+            loaded.append((k, ref[0]))
+    assert loaded, "the pressed scene has no loaded contact after its first"
+    last, f_last = loaded[-1]
     saved = d.efc_force.copy()
     try:
         a = d.contact.efc_address[live[0]]
         d.efc_force[a] = 6.2e15
         cf = contact_forces(m, d)
-        ref = np.zeros(6)
-        mujoco.mj_contactForce(m, d, int(live[-1]), ref)
-        assert ref[0] > 0 and cf.normal[-1] == pytest.approx(ref[0], rel=1e-9)
+        assert cf.normal[last] == pytest.approx(f_last, rel=1e-9)
     finally:
         d.efc_force[:] = saved
 

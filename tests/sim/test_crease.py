@@ -68,7 +68,7 @@ def test_an_unknown_crease_model_is_refused(monkeypatch):
     with pytest.raises(ValueError, match="PAPERWRAP_CREASE"):
         crease_model()
     monkeypatch.delenv("PAPERWRAP_CREASE")
-    assert crease_model() == "geometric"
+    assert crease_model() == "pressing"  # the default
 
 
 @pytest.mark.parametrize(
@@ -177,11 +177,15 @@ def test_a_chained_sheet_is_kept_per_crease_model(monkeypatch):
     from paperwrap.sim.scripted import ScriptedParams
 
     cfg = CellConfig(material="medium")
-    geometric = chain._key(cfg, "press", ScriptedParams(), 0)
+    monkeypatch.delenv("PAPERWRAP_CREASE", raising=False)
+    default = chain._key(cfg, "press", ScriptedParams(), 0)
     monkeypatch.setenv("PAPERWRAP_CREASE", "pressing")
-    assert chain._key(cfg, "press", ScriptedParams(), 0) != geometric
+    assert chain._key(cfg, "press", ScriptedParams(), 0) == default  # pressing is the default
+    monkeypatch.setenv("PAPERWRAP_CREASE", "geometric")
+    assert chain._key(cfg, "press", ScriptedParams(), 0) != default
+    monkeypatch.setenv("PAPERWRAP_CREASE", "pressing")
     monkeypatch.setenv("PAPERWRAP_CREASE_WIDTH_SCALE", "1.5")
-    assert chain._key(cfg, "press", ScriptedParams(), 0) != geometric
+    assert chain._key(cfg, "press", ScriptedParams(), 0) != default
 
 
 @pytest.mark.parametrize(

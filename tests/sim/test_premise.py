@@ -89,13 +89,19 @@ def test_misaligned_fold_tears_sooner():
 @pytest.mark.slow
 @pytest.mark.parametrize("material", ["thin", "medium"])
 def test_too_little_pressing_leaves_no_crease_and_pressing_creases(material):
+    """The scripted top-edge press under the pressing crease model. Measured (kept fraction
+    of the fold): thin 0.01 at 0.3 N, 0.10 at 3 N, 0.62 at 6 N, torn from 10 N; medium 0.00
+    at 0.3 and 3 N, 0.44 at 6 N, 0.79 at 10 N, torn at 15 N. (Thick's stand-alone press
+    layout, a 90 deg fold with no set, tears as it springs open in the first steps; the
+    environments chain the press from the fold instead.)"""
     cell = press_cell(material)
     run_scripted(cell, ScriptedParams(press_force=0.3))
     light, light_frac = cell.monitor.crease_formed(cell.data)
-    run_scripted(cell, ScriptedParams(press_force=3.0))
+    firm_run = run_scripted(cell, ScriptedParams(press_force=6.0))
     firm, firm_frac = cell.monitor.crease_formed(cell.data)
     assert not light, f"a 0.3 N press kept {light_frac:.0%} of the fold"
     assert firm and firm_frac > light_frac
+    assert not firm_run.paper[-1].torn
 
 
 @pytest.mark.slow
@@ -104,8 +110,10 @@ def test_slack_in_the_fold_wrinkles(material):
     cell = fold_cell(material)
     taut = run_scripted(cell, ScriptedParams(reach_offset=0.0)).paper[-1]
     slack = run_scripted(cell, ScriptedParams(reach_offset=-0.03)).paper[-1]
+    # Measured under the pressing crease model: medium 6.3 deg taut, 11.9 slack (the
+    # visible-wrinkle line is 12 deg); thick 5.5 taut, 23.5 slack.
     assert not taut.wrinkled
-    assert slack.wrinkle_dihedral_rms_deg > 2 * taut.wrinkle_dihedral_rms_deg
+    assert slack.wrinkle_dihedral_rms_deg > 1.5 * taut.wrinkle_dihedral_rms_deg
     if material == "thick":  # prone to wrinkling: slack crosses the visible-wrinkle line
         assert slack.wrinkled
 
@@ -119,8 +127,12 @@ def test_thin_paper_resists_wrinkling_more_than_thick():
 
 
 @pytest.mark.slow
-def test_over_tension_from_a_point_grasp_wrinkles_thick_paper():
-    cell = fold_cell("thick")
+def test_over_tension_from_a_point_grasp_wrinkles_thick_paper(monkeypatch):
+    """Under the geometric crease model (the committed policies' physics). Under pressing
+    the uncreased fold springs open and the over-pull reads 5.7 deg against 5.5 taut: no
+    wrinkle (docs/cell.md, a finding of issue 24)."""
+    monkeypatch.setenv("PAPERWRAP_CREASE", "geometric")
+    cell = PaperCell(CellConfig(**{**CELL, "material": "thick"}), "fold")
     taut = run_scripted(cell, ScriptedParams(reach_offset=0.0)).paper[-1]
     pulled = run_scripted(cell, ScriptedParams(reach_offset=0.016)).paper[-1]
     # measured: 4.2° taut, 12.4° pulled 16 mm (the visible-wrinkle line is 12°)

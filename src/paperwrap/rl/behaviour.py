@@ -255,6 +255,8 @@ def _step_path_sources() -> str:
     import mujoco
     import numba
 
+    from paperwrap.sim.crease import crease_constants, crease_model
+
     h = hashlib.sha256()
     for name in step_path_modules():
         h.update(name.encode())
@@ -265,8 +267,10 @@ def _step_path_sources() -> str:
     for v in (mujoco.__version__, np.__version__, numba.__version__, sys.version):
         h.update(v.encode())
     h.update(os.environ.get("PAPERWRAP_CONTROL", "").encode())
-    for var in ("PAPERWRAP_CREASE", "PAPERWRAP_CREASE_WIDTH_SCALE", "PAPERWRAP_CREASE_TAU_SCALE"):
-        h.update(os.environ.get(var, "").encode())
+    # The crease model and its constants as the cell resolves them (a default, not the raw
+    # variables, so that an unset variable and its default name the same cache).
+    h.update(crease_model().encode())
+    h.update(repr(crease_constants()).encode())
     return h.hexdigest()
 
 

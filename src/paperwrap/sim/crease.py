@@ -42,12 +42,13 @@ only in proportion to the crease that the line load pressed onto it:
 The crease then lives in MuJoCo's own plastic state, so the springback read
 (`PaperMonitor.retained_fold_angle`), chaining and `get_state` carry it unchanged.
 
-**Not yet the default.** ``PAPERWRAP_CREASE=pressing`` switches it on; the default
-(``geometric``) is MuJoCo's bend plasticity alone, as the committed policies were trained. The
-premise windows are not yet what issue 24 asks (docs/cell.md: at the middle gains thick paper
-never creases before the force limit, the windows are narrow and not ordered by thickness, and
-they do not survive ±50 % of the crease width), so switching the default waits for that and for
-the one retrain; the behaviour hash (paperwrap.rl.behaviour) keys its cache on this variable.
+**The default** since 2026-12-22 (``PAPERWRAP_CREASE=geometric`` keeps MuJoCo's bend plasticity
+alone, the model the committed policies were trained on; they are marked stale until the
+retrain). The premise windows do not yet meet all of issue 24's goals (docs/cell.md: thick's top
+edge never creases, the vertical press creases only at 15-20 N, and the windows move by several
+newtons at +-50 % of the crease width), but under the geometric model force does not matter at
+all (f_r = 0 creases every edge). The behaviour hash (paperwrap.rl.behaviour) keys its cache on
+the model in force.
 """
 
 from __future__ import annotations
@@ -88,9 +89,9 @@ CREASE_MODELS = ("geometric", "pressing")
 
 
 def crease_model() -> str:
-    """``"geometric"`` (default: MuJoCo's bend plasticity alone) or ``"pressing"`` (the
-    line-load gate of this module), from $PAPERWRAP_CREASE; read at each cell build."""
-    model = os.environ.get("PAPERWRAP_CREASE", "geometric")
+    """``"pressing"`` (default: the line-load gate of this module) or ``"geometric"``
+    (MuJoCo's bend plasticity alone), from $PAPERWRAP_CREASE; read at each cell build."""
+    model = os.environ.get("PAPERWRAP_CREASE", "pressing")
     if model not in CREASE_MODELS:
         raise ValueError(
             f"PAPERWRAP_CREASE must be one of {CREASE_MODELS}, got {model!r}: 'pressing' creases "
