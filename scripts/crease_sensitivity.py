@@ -37,9 +37,7 @@ SETTINGS = (  # name, crease width scale, load filter scale
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument(
-        "--subtasks", default="CT1-1,CT1-2,CT1-5", help="comma-separated CT1 subtasks"
-    )
+    ap.add_argument("--subtasks", default="CT1-1,CT1-2,CT1-5", help="comma-separated CT1 subtasks")
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", action="store_true", help="print one JSON object as the last line")

@@ -52,7 +52,10 @@ def demo(
     scenes: str | None = typer.Option(
         None, help="comma-separated scene kinds instead (fold, press, pinch: FT-1, CT1-2, CT2-1)"
     ),
-    press_force: float = typer.Option(2.0, help="press scene: target normal force [N]"),
+    # 6 N: medium paper's window under the pressing crease model (the scripted bottom- and
+    # top-edge presses keep 0.44 of the fold at 6 N, none at 2-3 N, and the bottom edge
+    # tears at 10 N); the vertical press creases at no force the scripted expert holds.
+    press_force: float = typer.Option(6.0, help="press scene: target normal force [N]"),
     chain: bool = typer.Option(True, help="press the flap the fold left (else the press scene)"),
     json_out: bool = typer.Option(False, "--json", help="print one JSON object as the last line"),
 ) -> None:

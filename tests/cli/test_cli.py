@@ -60,6 +60,8 @@ def test_demo_runs_each_press_on_its_own_edge(tmp_path):
     assert result.exit_code == 0, result.output
     metrics = json.loads(result.output.strip().splitlines()[-1])
     assert metrics["CT1-1"]["press_edge"] == "bottom" and metrics["CT1-1"]["torn"] is False
+    # The default press force lies in medium paper's window: the bottom edge creases.
+    assert metrics["CT1-1"]["crease_formed"] is True
 
 
 def test_demo_refuses_an_unknown_subtask(tmp_path):
