@@ -54,7 +54,7 @@ def test_every_projected_box_edge_is_a_line_of_mesh_edges(sheet: WrapSheet) -> N
 
 
 def test_vertices_under_the_box_are_clamped(sheet: WrapSheet) -> None:
-    p = sheet.flat_box()
+    p = sheet.mesh.uv - 0.5 * np.asarray(sheet.size)  # the footprint in (u, v), edges included
     L, W, _H = sheet.box_size
     inside = (np.abs(p[:, 0]) <= L / 2 + 1e-9) & (np.abs(p[:, 1]) <= W / 2 + 1e-9)
     assert np.array_equal(inside, sheet.clamped)
@@ -146,3 +146,61 @@ def test_a_state_from_another_mesh_is_refused(cfg: CellConfig, sheet: WrapSheet)
     with pytest.raises(ValueError, match="not this region"):
         region.write_back(own, cell, cfg.box.centre, 0.0, "FT-1")
     cell.close()
+
+
+def test_the_sheet_round_the_footprint_lies_a_collision_radius_off_the_box(
+    sheet: WrapSheet,
+) -> None:
+    """The edge rows and the sheet beyond them lie ``radius`` further out than their (u, v);
+    inside the footprint the layout is the (u, v) one."""
+    flat = sheet.flat_box()
+    sx, sy = sheet.size
+    L, W, _ = sheet.box_size
+    uv = sheet.mesh.uv
+    r = sheet.radius
+    plain = np.c_[uv[:, 0] - sx / 2, uv[:, 1] - sy / 2]
+    inside = (np.abs(plain[:, 0]) < L / 2 - 1e-9) & (np.abs(plain[:, 1]) < W / 2 - 1e-9)
+    np.testing.assert_allclose(flat[inside, :2], plain[inside], atol=1e-15)
+    on_edge = np.abs(np.abs(plain[:, 1]) - W / 2) < 1e-9
+    np.testing.assert_allclose(np.abs(flat[on_edge, 1]), W / 2 + r, atol=1e-15)
+    outside = np.abs(plain[:, 0]) > L / 2 + 1e-9
+    np.testing.assert_allclose(np.abs(flat[outside, 0]), np.abs(plain[outside, 0]) + r, atol=1e-15)
+    np.testing.assert_allclose(flat[:, 2], r)
+
+
+@pytest.mark.parametrize("sid", ["FT-1", "FT-2"])
+def test_the_box_does_not_push_the_flat_sheet_about(cfg: CellConfig, sheet: WrapSheet, sid: str):
+    """At rest on the table, the box pushes no free vertex about (laid on the footprint's edge,
+    the triangles of the edge row carried box contacts of 2.5e16 N and their free vertices
+    sank 0.4 mm into the table within 3 steps), and the paper reads no tension: the monitor's
+    rest shape is the flex's (read against (u, v), the rows laid off the box read 33 kN/m)."""
+    from paperwrap.sim.contacts import contact_forces
+
+    plan = make_plan(cfg)
+    sub = plan.by_id(sid)
+    region = RegionScene(sheet, region_spec(sheet, sub))
+    state = sheet.initial_state()
+    patch = region.patch(state, cfg.box.centre, cfg.box.yaw + sub.turntable_yaw)
+    cell = PaperCell(working_config(cfg, sub), sub.kind, patch=patch)
+    try:
+        cell.reset(seed=0, sheet=region.start_sheet(cell, state))
+        x0 = cell.data.flexvert_xpos.copy()
+        for _ in range(20):
+            cell.step(1)
+        m, d = cell.model, cell.data
+        free = ~patch.pinned & ~patch.held
+        assert np.linalg.norm(d.flexvert_xpos - x0, axis=1)[free].max() < 5e-5
+        cf = contact_forces(m, d)
+        adr, n = int(m.flex_elemadr[0]), int(m.flex_elemnum[0])
+        tri = m.flex_elem[3 * adr : 3 * (adr + n)].reshape(-1, 3)
+        box = m.geom("box").id
+        on_box = (cf.geom == box).any(axis=1)
+        elem = cf.elem.max(axis=1)
+        free_tri = ~patch.pinned[tri[elem]].all(axis=1)
+        # Contacts just touching the edge row (distance 0) read up to 2 kN on its pinned
+        # vertices' zero mass and move nothing; the laid-on-the-edge ones read 2.5e16 N.
+        assert cf.normal[on_box & free_tri].max(initial=0.0) < 1e6
+        assert not cell.monitor.torn
+        assert cell.monitor.read(d).peak_tension < 50.0  # N/m; the tear reads 2987
+    finally:
+        cell.close()

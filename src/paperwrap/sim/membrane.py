@@ -12,6 +12,24 @@ import numpy as np
 __all__ = ["membrane_tension", "rest_inverse"]
 
 
+def rest_triangles(rest_positions: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """(ntri, 3, 2) in-plane coordinates of each triangle of a flat rest layout given in 3D
+    (congruent per triangle: vertex 0 at the origin, edge 0-1 along x). The largest principal
+    tension is the same in any such frame."""
+    t = np.asarray(rest_positions, dtype=float)[np.asarray(triangles)]
+    e1 = t[:, 1] - t[:, 0]
+    e2 = t[:, 2] - t[:, 0]
+    a = np.linalg.norm(e1, axis=1)
+    x_hat = e1 / a[:, None]
+    b = np.einsum("ij,ij->i", e2, x_hat)
+    c = np.linalg.norm(e2 - b[:, None] * x_hat, axis=1)
+    out = np.zeros((len(t), 3, 2))
+    out[:, 1, 0] = a
+    out[:, 2, 0] = b
+    out[:, 2, 1] = c
+    return out
+
+
 def rest_inverse(rest_uv: np.ndarray) -> np.ndarray:
     """Inverse rest edge matrices (ntri, 2, 2) of triangles given as (ntri, 3, 2) coordinates."""
     Dm = np.stack([rest_uv[:, 1] - rest_uv[:, 0], rest_uv[:, 2] - rest_uv[:, 0]], axis=2)

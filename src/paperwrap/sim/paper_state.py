@@ -37,7 +37,7 @@ from paperwrap.sim.crease import (
     onset_line_load,
     point_segment_distance,
 )
-from paperwrap.sim.membrane import membrane_tension, rest_inverse
+from paperwrap.sim.membrane import membrane_tension, rest_inverse, rest_triangles
 from paperwrap.sim.scene import PatchGeometry
 from paperwrap.step_path import step_path
 
@@ -142,7 +142,9 @@ class PaperMonitor:
         self.flaps = model.flex_edgeflap.reshape(-1, 2)[adr : adr + n].copy()
         self.length0 = model.flexedge_length0[adr : adr + n].copy()
         mesh = patch.mesh
-        self.rest_tri = mesh.uv[mesh.triangles]
+        # The flex's own rest shape: congruent to (u, v) on every patch, but the whole sheet
+        # lays its edge rows out a collision radius off the box (WrapSheet.flat_box).
+        self.rest_tri = rest_triangles(patch.flat_positions, mesh.triangles)
         self.dm_inv = rest_inverse(self.rest_tri)
         v = mesh.uv[:, 1]
         fold_v = mesh.v[patch.fold_row]

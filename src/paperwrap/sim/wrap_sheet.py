@@ -190,12 +190,26 @@ class WrapSheet:
         return 0.5 * (self.size[0] - self.box_size[0])
 
     def flat_box(self) -> np.ndarray:
-        """(nvert, 3) flat layout in the box frame: on the table, the box in the middle."""
+        """(nvert, 3) flat layout in the box frame: on the table, the box in the middle.
+
+        The sheet on and outside the footprint's edge lines lies ``radius`` (its collision
+        radius) further out than its (u, v), as it lies ``radius`` above the table: on the
+        line itself, the triangles from the clamped edge row to the free sheet would sit
+        ``radius`` inside the box's side, and the box's contacts on them (2.5e16 N, on
+        triangles of one or two pinned vertices) push their free vertices about, as they did
+        in the fold patch (docs/notes/2026-12-22-wrist-sensor.md). Inside the footprint the
+        clamped sheet is pinned, and contacts on its all-pinned triangles act on nothing.
+        """
         sx, sy = self.size
+        L, W, _ = self.box_size
+        e, f = (sx - L) / 2, (sy - W) / 2
+        uu, vv = self.mesh.uv[:, 0], self.mesh.uv[:, 1]
+        tol = 1e-9
+        r = self.radius
         out = np.zeros((self.nvert, 3))
-        out[:, 0] = self.mesh.uv[:, 0] - sx / 2
-        out[:, 1] = self.mesh.uv[:, 1] - sy / 2
-        out[:, 2] = self.radius
+        out[:, 0] = uu - sx / 2 - r * (uu <= e + tol) + r * (uu >= sx - e - tol)
+        out[:, 1] = vv - sy / 2 - r * (vv <= f + tol) + r * (vv >= sy - f - tol)
+        out[:, 2] = r
         return out
 
     def initial_state(self, n_elem_plastic: int = 0) -> WrapSheetState:
