@@ -224,6 +224,21 @@ def test_the_compiled_line_load_gate_and_waviness_reproduce_the_reference(
     assert wc == pytest.approx(wp, rel=1e-8, abs=1e-9)
 
 
+@pytest.mark.parametrize(
+    ("material", "f_r", "outcome"),
+    [("medium", 6.0, "success"), ("thick", 6.0, "no_crease"), ("thick", 11.0, "no_crease"),
+     ("thick", 15.0, "success")],
+)  # fmt: skip
+def test_thick_paper_needs_more_force_to_crease_the_bottom_edge(pressing, material, f_r, outcome):
+    """CT1-1 (physics alone, middle gains): 6 N creases medium paper; thick paper keeps no
+    crease at 6 or 11 N (its onset is 682 N/m, 13.6 N on the 20 mm pad) and creases at 15 N.
+    The order the paper's Table II reports (the learned forces grow with thickness)."""
+    got, load = _constant_press("CT1-1", f_r, material)
+    assert got == outcome
+    onset = onset_line_load(MATERIAL_PRESETS[material])
+    assert bool(load > onset) is (outcome == "success")
+
+
 @pytest.mark.parametrize(("f_r", "outcome"), [(0.0, "no_crease"), (4.0, "success")])
 def test_bottom_edge_press_creases_only_when_pressed(pressing, f_r, outcome):
     """CT1-1 on medium paper (physics alone): the stroke runs low enough that the fingertips
