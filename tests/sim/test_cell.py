@@ -130,6 +130,24 @@ def test_membrane_tension_of_uniaxial_stretch():
     np.testing.assert_allclose(membrane_tension(rest, x, E, nu, t), [expected], rtol=1e-9)
 
 
+def test_rest_triangles_of_a_layout_in_3d_read_as_its_uv():
+    """A flat rest layout anywhere in space (turned, shifted, mirrored) gives the tension its
+    (u, v) gives."""
+    from paperwrap.sim.membrane import rest_triangles
+
+    rng = np.random.default_rng(0)
+    uv = rng.uniform(0, 0.05, (3, 2))
+    tri = np.array([[0, 1, 2]])
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    placed = np.c_[uv, np.zeros(3)] @ q.T + rng.normal(size=3)
+    x = placed[tri] + rng.normal(0, 1e-4, (1, 3, 3))  # some deformation
+    E, nu, t = 4e9, 0.3, 9e-5
+    ref = membrane_tension(uv[tri], x, E, nu, t)
+    got = membrane_tension(rest_triangles(placed, tri), x, E, nu, t)
+    np.testing.assert_allclose(got, ref, rtol=1e-9)
+    assert ref[0] > 1.0  # the deformation is read at all
+
+
 def test_dihedral_angle_of_right_angle_fold():
     x = np.array([[0, 0, 0], [1, 0, 0], [0.5, -1, 0], [0.5, 0, 1]], dtype=float)
     ang = dihedral_angles(x, np.array([[0, 1]]), np.array([[2, 3]]))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["membrane_tension", "rest_inverse"]
+__all__ = ["membrane_tension", "rest_inverse", "rest_triangles"]
 
 
 def rest_triangles(rest_positions: np.ndarray, triangles: np.ndarray) -> np.ndarray:
