@@ -204,3 +204,75 @@ def test_the_box_does_not_push_the_flat_sheet_about(cfg: CellConfig, sheet: Wrap
         assert cell.monitor.read(d).peak_tension < 50.0  # N/m; the tear reads 2987
     finally:
         cell.close()
+
+
+def test_a_fold_over_a_layer_ends_on_its_radius_one_layer_higher(cfg: CellConfig) -> None:
+    """The second long fold lays its edge on the first flap: the arc ends 2 paper radii higher
+    on the same radius about the top edge (lifted 1 mm straight up, the taut flap tore at the
+    box's corner), and the lay-down ends one layer higher."""
+    from types import SimpleNamespace
+
+    from paperwrap.sim.scripted import ScriptedParams, _fold_path
+
+    sub = make_plan(cfg).by_id("FT-2")
+    wcfg = working_config(cfg, sub)
+    _L, W, H = wcfg.scene_box.size
+    r = wcfg.physics.paper_radius
+    prm = ScriptedParams()
+    paths = [
+        _fold_path(SimpleNamespace(cfg=wcfg, kind="fold", layers_under=n), prm)[0] for n in (0, 1)
+    ]
+    from paperwrap.config.hardware import GRASP_HANG
+
+    # The arc's centre: the TCP over the top edge, the grasped edge hanging under it.
+    centre = np.array([0.0, -W / 2, H + GRASP_HANG + 2 * r])
+    for a, b in zip(paths[0][2:-1], paths[1][2:-1], strict=True):
+        # Every arc point keeps its distance from the top edge (in y, z).
+        ra, rb = (np.linalg.norm((p[1] - centre)[1:]) for p in (a, b))
+        assert rb == pytest.approx(ra, rel=1e-12)
+    arc_end0, arc_end1 = paths[0][-2][1], paths[1][-2][1]
+    assert arc_end1[2] - arc_end0[2] == pytest.approx(2 * r, rel=1e-9)
+    laid0, laid1 = paths[0][-1][1], paths[1][-1][1]
+    assert laid1[2] - laid0[2] == pytest.approx(4 * r, rel=1e-9)  # the arc's 2r and the layer's
+
+
+@pytest.fixture(scope="module")
+def after_ft1(cfg: CellConfig, sheet: WrapSheet):
+    from paperwrap.sim.wrap_run import run_subtask
+
+    state, rec = run_subtask(cfg, sheet, sheet.initial_state(), make_plan(cfg).by_id("FT-1"))
+    return state, rec
+
+
+def test_the_fold_tapes_its_edge_where_it_lays_it_and_later_scenes_hold_it(
+    cfg: CellConfig, sheet: WrapSheet, after_ft1
+) -> None:
+    state, rec = after_ft1
+    assert rec.outcome == "fold held"
+    grasp = int(np.argmin(np.linalg.norm(sheet.mesh.uv - [sheet.size[0] / 2, 0.0], axis=1)))
+    assert np.flatnonzero(state.taped).tolist() == [grasp]
+    _L, W, H = sheet.box_size
+    r = sheet.radius
+    p = state.positions[grasp]
+    assert abs(p[1]) < W / 2 and -r < p[2] - (H + r) < 2 * r  # on the top face, after release
+    plan = make_plan(cfg)
+    for sid in ("CT1-1", "FT-2"):
+        region = RegionScene(sheet, region_spec(sheet, plan.by_id(sid)))
+        patch = region.patch(state, cfg.box.centre, cfg.box.yaw + plan.by_id(sid).turntable_yaw)
+        k = region.local[grasp]
+        assert k >= 0 and patch.held[k] and not patch.pinned[k], sid
+
+
+def test_the_second_long_flap_lies_on_the_first(
+    cfg: CellConfig, sheet: WrapSheet, after_ft1
+) -> None:
+    """FT-2 lands on FT-1's flap (self-collision; the old flap taped): not through it, not
+    under it, and nothing tears."""
+    from paperwrap.sim.wrap_run import run_subtask
+
+    state, _ = after_ft1
+    new, rec = run_subtask(cfg, sheet, state, make_plan(cfg).by_id("FT-2"), seed=1)
+    assert rec.outcome == "fold held" and not rec.torn
+    assert rec.self_collide
+    assert 0.0 < rec.layer_gap_mm < 5.0  # over the first flap, within a few paper thicknesses
+    assert new.taped.sum() == 2

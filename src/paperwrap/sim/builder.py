@@ -76,6 +76,7 @@ class CellModel:
     free_vert: np.ndarray  # indices of free (non-pinned) vertices
     vert_qpos: np.ndarray  # (nvert, 3) qpos address of each free vertex's slides, -1 if pinned
     grasp_eq: list[int] = field(default_factory=list)  # equality ids, one per grasped vertex
+    tape_eq: list[int] = field(default_factory=list)  # equality ids, one per tape vertex
     base_pose: np.ndarray = field(default_factory=lambda: np.eye(4))
     hand_subtree_mass: float = 0.0
 
@@ -568,6 +569,18 @@ def build_cell(
         # at 7 N). A direct stiffness (negative solref) makes the pinch rigid.
         eq.solimp = [0.9999, 0.9999, 0.001, 0.5, 2]
         eq_names.append(f"grasp{j}")
+    for j, vi in enumerate(patch.tape_vertices):
+        # Off until the fold lays the vertex down (PaperCell.apply_tape anchors it there).
+        eq = spec.add_equality(
+            type=mujoco.mjtEq.mjEQ_CONNECT,
+            name=f"tape{j}",
+            name1=names[vi],
+            name2="world",
+            objtype=mujoco.mjtObj.mjOBJ_BODY,
+        )
+        eq.active = False
+        eq.solref = [-GRASP_STIFFNESS, -GRASP_DAMPING]
+        eq.solimp = [0.9999, 0.9999, 0.001, 0.5, 2]
     _add_press_contacts(spec, cfg, kind)
     _add_pinch_squeeze(spec, cfg, kind)
     rail = _hold_rail(cfg, kind) if patch.held_slides else None
@@ -661,6 +674,9 @@ def _cell_model(
         free_vert=np.flatnonzero(~patch.pinned) if vertex_bodies else np.zeros(0, dtype=int),
         vert_qpos=vert_qpos,
         grasp_eq=[model.equality(n).id for n in grasp_names],
+        tape_eq=[model.equality(f"tape{j}").id for j in range(len(patch.tape_vertices))]
+        if vertex_bodies
+        else [],
         base_pose=cfg.robot.base_pose,
         hand_subtree_mass=float(model.body_subtreemass[hand]),
     )

@@ -188,6 +188,36 @@ class PaperCell:
                 # only once the hand is clear of it (else they would find it deep inside).
                 self._pads_wait_clear = True
 
+    def apply_tape(self) -> tuple[int, ...]:
+        """Tape the patch's tape vertices (PatchGeometry.tape_vertices) where they lie now:
+        each is held there from here on, on the face (the patch's face, raised a paper
+        thickness per layer already on it) if the fold has pressed it in. Returns them."""
+        patch = self.cm.patch
+        n = np.asarray(patch.face_normal, dtype=float)
+        r = self.cfg.physics.paper_radius
+        rest = float(n @ patch.face_point) + 2 * r * patch.layers_under
+        for eq, vi in zip(self.cm.tape_eq, patch.tape_vertices, strict=True):
+            x = self.data.xpos[self.cm.vert_body[vi]].copy()
+            x += max(rest - float(n @ x), 0.0) * n
+            self.model.eq_data[eq, 0:3] = 0.0
+            self.model.eq_data[eq, 3:6] = x
+            self.data.eq_active[eq] = True
+        return tuple(patch.tape_vertices)
+
+    @property
+    def layers_under(self) -> int:
+        """Sheet layers already where a fold lays its edge (PatchGeometry.layers_under)."""
+        return self.cm.patch.layers_under
+
+    @property
+    def taped(self) -> tuple[int, ...]:
+        """The patch vertices a tape holds now."""
+        return tuple(
+            vi
+            for eq, vi in zip(self.cm.tape_eq, self.cm.patch.tape_vertices, strict=True)
+            if self.data.eq_active[eq]
+        )
+
     def _set_pad_contacts(self, on: bool) -> None:
         self.model.geom_contype[self._pad_geoms] = int(on)
         self.model.geom_conaffinity[self._pad_geoms] = int(on)

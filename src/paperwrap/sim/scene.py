@@ -75,6 +75,13 @@ class PatchGeometry:
     # Whether the sheet collides with itself (a region holding two layers: FT-2's flap lands on
     # FT-1's); off in the patches, which hold one layer.
     self_collide: bool = False
+    # Vertices the fold tapes to the face where it lays them, just before the grasp lets go
+    # (a hand wrap tapes the first long flap before the second goes over it; the paper does
+    # not say how its sheet was held): the whole sheet's long folds tape the grasped vertex.
+    tape_vertices: tuple[int, ...] = ()
+    # Sheet layers already lying where a fold lays its free edge (the second long flap lands
+    # on the first): the fold path lays the edge that much higher (2 paper radii a layer).
+    layers_under: int = 0
 
 
 def _along_polyline(pts: np.ndarray, s: np.ndarray) -> np.ndarray:

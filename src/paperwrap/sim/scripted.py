@@ -180,17 +180,22 @@ def _fold_path(cell, prm: ScriptedParams) -> tuple[list, float]:
     R = flap - H - r + prm.reach_offset  # radius about the top edge that keeps the flap taut
     y_face = -W / 2
     hang = GRASP_HANG
+    # Over a layer already on the face the edge is laid on that layer, not pushed through it.
+    layer = 2 * r * getattr(cell, "layers_under", 0)  # a plan's stand-in: none
     pts = [(0.0, np.array([0.0, y_face - r - flap, r + hang]))]
     # Lift to the height of the top edge, then swing over it on a circle of radius R.
     pts.append((1.5, np.array([0.0, y_face - R, H + hang + 0.01])))
     n_arc = 12
+    # Over a layer the arc ends that much higher on the same radius (the taut flap has no
+    # millimetre to spare: lifted 1 mm straight up, FT-2's flap tore at the box's corner).
+    phi_end = math.asin(min(layer / R, 1.0))
     for k in range(1, n_arc + 1):
-        phi = math.pi * (1 - k / n_arc)
+        phi = math.pi * (1 - k / n_arc) + phi_end * k / n_arc  # bit-exact without a layer
         lat = prm.lateral_offset * k / n_arc
         p = np.array([lat, y_face + R * math.cos(phi), H + R * math.sin(phi) + hang + 2 * r])
         pts.append((1.5 + 3.0 * k / n_arc, p))
     end = pts[-1][1].copy()
-    pts.append((5.0, end + np.array([0.0, 0.0, -0.002])))  # lay the edge on the top face
+    pts.append((5.0, end + np.array([0.0, 0.0, layer - 0.002])))  # lay the edge on the face
     return pts, 5.5
 
 
@@ -324,6 +329,7 @@ def run_scripted(
         _record(cell, res, k, record_every, on_policy_step)
     if prm.release:
         if cell.kind == "fold":
+            cell.apply_tape()  # a no-op unless the patch names tape vertices
             cell.set_grasp(False)
             T = cell.tcp_pose()
             lift = T.copy()

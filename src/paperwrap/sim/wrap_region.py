@@ -68,6 +68,9 @@ class RegionSpec:
     # The sheet collides with itself (always with ``extra_v``; a whole-sheet run of the second
     # side asks for it too).
     self_collide: bool = False
+    # A fold tapes the grasped vertex where it lays it, before letting go (scene.PatchGeometry
+    # .tape_vertices); later regions hold it there.
+    tape_grasp: bool = False
 
 
 LayerCollider = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -142,7 +145,7 @@ class RegionScene:
         at_flat = np.linalg.norm(pos - flat, axis=1) < 1e-12
         border = ~self.inner
         pinned = self.clamped | (border & at_flat)
-        held = border & ~pinned
+        held = (border | state.taped[self.verts]) & ~pinned
         pos[pinned] = flat[pinned]  # exactly: a pinned body sits at its flat place
         spec = self.spec
         fold_row = int(np.argmin(np.abs(self.mesh.v - spec.fold_v)))
@@ -171,6 +174,8 @@ class RegionScene:
             held_slides=False,
             colliders=colliders,
             self_collide=bool(spec.extra_v) or spec.self_collide,
+            tape_vertices=grasp if spec.tape_grasp else (),
+            layers_under=int(bool(spec.extra_v) or spec.self_collide),
         )
 
     def _plastic_layout(self, cell: PaperCell) -> tuple[int, int, np.ndarray, np.ndarray]:
@@ -240,8 +245,11 @@ class RegionScene:
             else:
                 elem = elem.copy()
             elem[self.tris] = end.plastic[:off].reshape(-1, per_elem)
+        taped = state.taped.copy()
+        taped[self.verts[list(cell.taped)]] = True
         return state.with_update(
             positions=pos,
+            taped=taped,
             edge_plastic=edge,
             elem_plastic=elem,
             torn=bool(state.torn or end.torn),

@@ -111,6 +111,8 @@ class WrapSheetState:
     elem_plastic: np.ndarray  # (ntri, k) plastic membrane state per triangle (k = 0 if none)
     torn: bool
     mesh_digest: str
+    # (nvert,) bool: vertices taped to the box where a fold laid them (held from then on)
+    taped: np.ndarray
     history: tuple[str, ...] = ()  # the subtasks that made it, in order
 
     def with_update(self, **changes) -> WrapSheetState:
@@ -220,6 +222,7 @@ class WrapSheet:
             elem_plastic=np.zeros((len(self.mesh.triangles), n_elem_plastic)),
             torn=False,
             mesh_digest=self.digest,
+            taped=np.zeros(self.nvert, dtype=bool),
         )
 
     def check_state(self, state: WrapSheetState) -> WrapSheetState:
@@ -229,6 +232,10 @@ class WrapSheet:
                 f"sheet state of mesh {state.mesh_digest} ({state.positions.shape[0]} vertices) "
                 f"does not belong to this sheet (mesh {self.digest}, {self.nvert} vertices): "
                 "a state maps only onto the sheet it was made on"
+            )
+        if state.taped.shape != (self.nvert,):
+            raise ValueError(
+                f"sheet state tapes {state.taped.shape} vertices, the mesh has {self.nvert}"
             )
         if len(state.edge_plastic) != len(self.edges):
             raise ValueError(
