@@ -30,7 +30,6 @@ from paperwrap.sim.wrap_sheet import WrapSheet, WrapSheetState
 from paperwrap.task.plan import Subtask, WrapPlan
 
 __all__ = [
-    "FOLD_SLACK",
     "LONG_SIDE_IDS",
     "SubtaskRecord",
     "json_safe",
@@ -47,11 +46,6 @@ LONG_SIDE_IDS = ("FT-1", "CT1-1", "CT1-2", "FT-2", "CT1-3", "CT1-4")
 # whole sheet's; 5 cm in, 0.9° (docs/notes/2026-12-22-whole-sheet.md).
 REGION_REACH = 0.05
 _SECOND = ("+y side", "+x end")
-# The scripted fold on the whole sheet swings the edge this much inside the taut radius
-# (ScriptedParams.reach_offset) [m]. Taut, the full-width flap's corners at the box ends ran at
-# 0.76 of the tear limit on FT-1, and FT-2, laid over FT-1's flap after the presses, tore
-# (docs/notes/2026-12-22-whole-sheet.md, sixth session).
-FOLD_SLACK = -0.01
 
 
 @dataclass(frozen=True)
@@ -250,8 +244,6 @@ def run_subtask(
 ) -> tuple[WrapSheetState, SubtaskRecord]:
     """Run ``sub`` with the scripted expert from ``state``; the sheet after it and its record.
 
-    ``params``: the scripted expert's (default: its own, with the fold's `FOLD_SLACK`).
-
     ``whole``: simulate the whole sheet (every vertex not under the box free) instead of the
     region. ``layers``: how the second flap meets the first: "collide" simulates the first flap
     too, the sheet colliding with itself; "slab" stands the part of the sheet outside the region
@@ -259,7 +251,6 @@ def run_subtask(
     "none" lets it pass through.
     """
     sheet.check_state(state)
-    params = params or ScriptedParams(reach_offset=FOLD_SLACK)
     wcfg = working_config(cfg, sub)
     if layers not in ("collide", "slab", "none"):
         raise ValueError(f"layers must be 'collide', 'slab' or 'none', got {layers!r}")
