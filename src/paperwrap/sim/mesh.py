@@ -26,7 +26,9 @@ class SheetMesh:
         v: node coordinates across the fold lines (nv,).
         uv: vertex coordinates (nu*nv, 2), vertex index = iu * nv + iv.
         triangles: counter-clockwise vertex triples (ntri, 3).
-        fold_rows: index into ``v`` of each fold line.
+        fold_rows: index into ``v`` of each fold line along u.
+        fold_cols: index into ``u`` of each fold line along v (the whole sheet's box-end
+            lines; the patches have none).
     """
 
     u: np.ndarray
@@ -34,6 +36,7 @@ class SheetMesh:
     uv: np.ndarray
     triangles: np.ndarray
     fold_rows: tuple[int, ...]
+    fold_cols: tuple[int, ...] = ()
 
     @property
     def nu(self) -> int:

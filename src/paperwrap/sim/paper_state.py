@@ -146,29 +146,54 @@ class PaperMonitor:
         # lays its edge rows out a collision radius off the box (WrapSheet.flat_box).
         self.rest_tri = rest_triangles(patch.flat_positions, mesh.triangles)
         self.dm_inv = rest_inverse(self.rest_tri)
-        v = mesh.uv[:, 1]
-        fold_v = mesh.v[patch.fold_row]
-        # The reads' extent along the fold (PatchGeometry.fold_span; the whole patch if None).
-        span_vert = np.ones(len(v), dtype=bool)
-        if patch.fold_span is not None:
-            lo_u, hi_u = patch.fold_span
-            span_vert = (mesh.uv[:, 0] >= lo_u - 1e-9) & (mesh.uv[:, 0] <= hi_u + 1e-9)
+        # The fold line as a segment in (u, v): a point's distance across it (`across`) and
+        # its place along it (`along`). For a fold row both are exactly v - fold_v and u - lo.
+        p0, p1 = patch.fold_segment()
+        length = float(np.linalg.norm(p1 - p0))
+        t = (p1 - p0) / length
+        nrm = np.array([-t[1], t[0]])
+
+        def across(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+            return (u - p0[0]) * nrm[0] + (v - p0[1]) * nrm[1]
+
+        def along(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+            return (u - p0[0]) * t[0] + (v - p0[1]) * t[1]
+
+        u, v = mesh.uv[:, 0], mesh.uv[:, 1]
+        d_vert, s_vert = across(u, v), along(u, v)
+        # The reads' extent along the fold (the segment; for a row, PatchGeometry.fold_span).
+        span_vert = (s_vert >= -1e-9) & (s_vert <= length + 1e-9)
         span_edge = span_vert[self.edges].all(axis=1)
         self._span_tri = span_vert[mesh.triangles].all(axis=1)
-        on_fold = np.isclose(v[self.edges[:, 0]], fold_v) & np.isclose(v[self.edges[:, 1]], fold_v)
-        self.fold_edges = np.flatnonzero(on_fold & span_edge)
+        on_line = np.isclose(d_vert, 0.0)
+        self.fold_edges = np.flatnonzero(on_line[self.edges].all(axis=1) & span_edge)
+        # Triangle centroids across the fold line (fold_angle's sides).
+        self._tri_across = across(
+            mesh.uv[mesh.triangles, 0].mean(axis=1), mesh.uv[mesh.triangles, 1].mean(axis=1)
+        )
         # Wrinkle hinges: interior edges of the face rows, away from every fold band.
         band = cfg.sheet.fold_band + 1e-9
         folds = mesh.v[list(mesh.fold_rows)]
-        lo, hi = mesh.v[patch.face_rows[0]], mesh.v[patch.face_rows[1] - 1]
-        ev = v[self.edges].mean(axis=1)
-        far = np.all(np.abs(ev[:, None] - folds[None, :]) > band, axis=1)
+        folds_u = mesh.u[list(mesh.fold_cols)]
+        eu, ev = u[self.edges].mean(axis=1), v[self.edges].mean(axis=1)
+
+        def away(pu: np.ndarray, pv: np.ndarray) -> np.ndarray:
+            out = np.all(np.abs(pv[:, None] - folds[None, :]) > band, axis=1)
+            if len(folds_u):
+                out &= np.all(np.abs(pu[:, None] - folds_u[None, :]) > band, axis=1)
+            return out
+
+        def on_face(pu: np.ndarray, pv: np.ndarray) -> np.ndarray:
+            if patch.face_region is not None:
+                ulo, uhi, vlo, vhi = patch.face_region
+                return (pu >= ulo) & (pu <= uhi) & (pv >= vlo) & (pv <= vhi)
+            lo, hi = mesh.v[patch.face_rows[0]], mesh.v[patch.face_rows[1] - 1]
+            return (pv >= lo) & (pv <= hi)
+
         interior = (self.flaps[:, 0] >= 0) & (self.flaps[:, 1] >= 0)
-        self.wrinkle_edges = np.flatnonzero(far & interior & (ev >= lo) & (ev <= hi) & span_edge)
-        vv = mesh.uv[:, 1]
-        farv = np.all(np.abs(vv[:, None] - folds[None, :]) > band, axis=1)
+        self.wrinkle_edges = np.flatnonzero(away(eu, ev) & interior & on_face(eu, ev) & span_edge)
         self.face_verts = np.flatnonzero(
-            farv & (vv >= lo) & (vv <= hi) & ~patch.pinned & ~patch.held & span_vert
+            away(u, v) & on_face(u, v) & ~patch.pinned & ~patch.held & span_vert
         )
         # The tear latch reads this at every physics step: compiled unless the reference path
         # is asked for (paperwrap.step_path).
@@ -199,9 +224,11 @@ class PaperMonitor:
         # (the fold band and the strips beside it), so that every bend the reading sees is
         # under the crease model; the fold line itself: the fold row's vertices in order.
         reach = cfg.sheet.fold_band + FOLD_SIDE_WIDTH + 1e-9
-        self.crease_edges = np.flatnonzero(interior & (np.abs(ev - fold_v) <= reach) & span_edge)
-        row = np.flatnonzero(np.isclose(v, fold_v) & span_vert)
-        self.fold_verts = row[np.argsort(mesh.uv[row, 0])]
+        self.crease_edges = np.flatnonzero(
+            interior & (np.abs(across(eu, ev)) <= reach) & span_edge
+        )
+        row = np.flatnonzero(on_line & span_vert)
+        self.fold_verts = row[np.argsort(s_vert[row])]
         self.crease_width_per_t, self.load_time_constant = crease_constants()
         self._dt = float(model.opt.timestep)
         self._tool: tuple | None = None
@@ -526,9 +553,8 @@ class PaperMonitor:
         π folded flat onto itself, whatever happens elsewhere in the flap.
         """
         mesh = self.patch.mesh
-        fold_v = mesh.v[self.patch.fold_row]
         band = self.cfg.sheet.fold_band
-        cv = mesh.uv[mesh.triangles, 1].mean(axis=1) - fold_v
+        cv = self._tri_across
         p = x[mesh.triangles]
         n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])  # area-weighted normals
         below = (cv < -band) & (cv >= -band - FOLD_SIDE_WIDTH) & self._span_tri

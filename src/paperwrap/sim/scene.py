@@ -82,6 +82,25 @@ class PatchGeometry:
     # Sheet layers already lying where a fold lays its free edge (the second long flap lands
     # on the first): the fold path lays the edge that much higher (2 paper radii a layer).
     layers_under: int = 0
+    # A fold line that is not a mesh row (the ends fold along columns and 45° ridges): the
+    # segment ((u0, v0), (u1, v1)) in sheet coordinates, whose extent replaces `fold_span`.
+    # None: the row `fold_row` over `fold_span`.
+    fold_line: tuple[tuple[float, float], tuple[float, float]] | None = None
+    # Where the sheet should end flat on the face, (u_lo, u_hi, v_lo, v_hi) in sheet
+    # coordinates; None: the rows `face_rows` over the whole u range.
+    face_region: tuple[float, float, float, float] | None = None
+
+    def fold_segment(self) -> tuple[np.ndarray, np.ndarray]:
+        """The fold line's ends (u, v): `fold_line`, else the fold row over the span."""
+        if self.fold_line is not None:
+            p0, p1 = (np.asarray(p, dtype=float) for p in self.fold_line)
+        else:
+            fold_v = float(self.mesh.v[self.fold_row])
+            lo, hi = self.fold_span or (float(self.mesh.u.min()), float(self.mesh.u.max()))
+            p0, p1 = np.array([lo, fold_v]), np.array([hi, fold_v])
+        if not np.linalg.norm(p1 - p0) > 0:
+            raise ValueError(f"the fold line {p0} → {p1} has no length")
+        return p0, p1
 
 
 def _along_polyline(pts: np.ndarray, s: np.ndarray) -> np.ndarray:
