@@ -4,7 +4,8 @@ FT-1 → CT1-1 → CT1-2 → (turntable) FT-2 → CT1-3 → CT1-4 on the whole s
 each subtask on its region (sim/wrap_region.py), starting from what the previous one left.
 Prints one line per subtask (outcome, fold angle at its edge, retained fold, wall time, physics
 steps); ``--json`` prints one JSON object as the last line. ``--save PATH`` keeps the final sheet
-state (numpy .npz: positions in the box frame, plastic bend per hinge, tear latch).
+state (numpy .npz: positions in the box frame, plastic bend per hinge, tear latch, taped
+vertices); ``--still PNG`` saves a picture of the sheet round the box from two sides.
 
     python scripts/wrap_long_sides.py [--material medium] [--ids FT-1,CT1-1] [--layers collide]
 """
@@ -13,7 +14,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # the still renders offscreen, as the CLI does
 
 import numpy as np
 
@@ -29,6 +33,7 @@ def main() -> None:
     ap.add_argument("--layers", default="collide", choices=("collide", "slab", "none"))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--save", default="")
+    ap.add_argument("--still", default="", help="PNG of the final sheet from two sides")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     cfg = CellConfig(material=args.material)
@@ -56,9 +61,19 @@ def main() -> None:
             positions=state.positions,
             edge_plastic=state.edge_plastic,
             torn=state.torn,
+            taped=state.taped,
             history=np.array(state.history),
             mesh_digest=state.mesh_digest,
         )
+    if args.still:
+        import imageio.v3 as iio
+
+        from paperwrap.sim.wrap_sheet import WrapSheet
+        from paperwrap.sim.wrap_view import sheet_still
+
+        iio.imwrite(args.still, sheet_still(WrapSheet.for_cell(cfg), state))
+        if not args.json:
+            print(f"still: {args.still}")
     if args.json:
         out = {
             "paper": cfg.paper.name,

@@ -276,3 +276,19 @@ def test_the_second_long_flap_lies_on_the_first(
     assert rec.self_collide
     assert 0.0 < rec.layer_gap_mm < 5.0  # over the first flap, within a few paper thicknesses
     assert new.taped.sum() == 2
+
+
+def test_a_still_shows_the_sheet_where_the_state_puts_it(sheet: WrapSheet) -> None:
+    from paperwrap.sim.wrap_view import sheet_still
+
+    flat = sheet.initial_state()
+    img = sheet_still(sheet, flat, width=160, height=120)
+    assert img.shape == (120, 320, 3) and img.dtype == np.uint8
+    red = (img[..., 0] > 150) & (img[..., 1] < 90) & (img[..., 2] < 90)
+    assert red.mean() > 0.05  # the sheet is in the picture
+    lifted = flat.positions.copy()
+    lifted[~sheet.clamped, 2] += 0.05  # everything but the footprint 5 cm up
+    moved = sheet_still(sheet, flat.with_update(positions=lifted), width=160, height=120)
+    assert np.abs(moved.astype(int) - img.astype(int)).mean() > 5
+    with pytest.raises(ValueError, match="does not belong"):
+        sheet_still(sheet, flat.with_update(mesh_digest="other"))
