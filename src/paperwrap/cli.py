@@ -23,6 +23,7 @@ from paperwrap.cli_cmds import il as _il_cmd  # noqa: E402
 from paperwrap.cli_cmds import reproduce as _reproduce_cmd  # noqa: E402
 from paperwrap.cli_cmds import rl as _rl_cmd  # noqa: E402
 from paperwrap.cli_cmds import robot as _robot_cmd  # noqa: E402
+from paperwrap.cli_cmds import wrap as _wrap_cmd  # noqa: E402
 
 app.add_typer(_demos_cmd.app, name="demos")
 app.add_typer(_il_cmd.app, name="il")
@@ -31,6 +32,7 @@ app.add_typer(_robot_cmd.app, name="robot")
 app.command("reproduce")(_reproduce_cmd.reproduce)
 app.command("freeze")(_reproduce_cmd.freeze)
 app.command("render-docs")(_reproduce_cmd.render_docs)
+app.command("wrap")(_wrap_cmd.wrap)
 
 
 def _cell_config(material: str, config: Path | None):

@@ -292,3 +292,20 @@ def test_a_still_shows_the_sheet_where_the_state_puts_it(sheet: WrapSheet) -> No
     assert np.abs(moved.astype(int) - img.astype(int)).mean() > 5
     with pytest.raises(ValueError, match="does not belong"):
         sheet_still(sheet, flat.with_update(mesh_digest="other"))
+
+
+def test_a_tape_vertex_off_the_face_is_not_taped(cfg: CellConfig, sheet: WrapSheet) -> None:
+    """The fold's tape holds only what the fold laid on the face: at the start the grasped
+    edge lies on the table, 5 cm under the top face, and nothing is taped."""
+    sub = make_plan(cfg).by_id("FT-1")
+    spec = region_spec(sheet, sub)
+    region = RegionScene(sheet, spec)
+    state = sheet.initial_state()
+    patch = region.patch(state, cfg.box.centre, cfg.box.yaw + sub.turntable_yaw)
+    assert len(patch.tape_vertices) == 1
+    cell = PaperCell(working_config(cfg, sub), sub.kind, patch=patch)
+    try:
+        cell.reset(seed=0, sheet=region.start_sheet(cell, state))
+        assert cell.apply_tape() == () and cell.taped == ()
+    finally:
+        cell.close()

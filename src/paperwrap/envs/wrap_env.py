@@ -52,8 +52,9 @@ from paperwrap.envs.variation import (
 from paperwrap.kinematics.ur3e import rotation_error
 from paperwrap.sim import TOOL, PaperCell, PhysicsBlowUp, tool_down_pose
 from paperwrap.sim.builder import FINGER_STROKE
+from paperwrap.sim.cell import SheetState
 from paperwrap.sim.chain import chained_sheet
-from paperwrap.sim.scene import press_frame
+from paperwrap.sim.scene import PatchGeometry, press_frame
 from paperwrap.sim.scripted import (
     TOUCH_FORCE,
     ScriptedParams,
@@ -99,10 +100,16 @@ class PaperWrapEnv(gym.Env):
         render_mode: str | None = None,
         paper: bool = True,
         backend: CellBackend | Callable[[PaperCell], CellBackend] | None = None,
+        patch: PatchGeometry | None = None,
     ) -> None:
         """``backend``: what the control loop drives (default: the simulated cell itself), or a
         factory given the simulated cell (a test double acts in it; on hardware it is only the
-        plan's model of the cell)."""
+        plan's model of the cell).
+
+        ``patch``: the sheet to simulate instead of the scene's patch (a region of the whole
+        sheet, sim/wrap_region.py); ``cell`` is then the subtask's working configuration as
+        it stands (sim/wrap_run.working_config: the box at its turntable angle), and episodes
+        start from `start_sheet`, which the caller sets (the wrap's state there)."""
         if subtask is None:
             kind = kind or "fold"
             if kind not in KIND_PHASE:
@@ -120,8 +127,10 @@ class PaperWrapEnv(gym.Env):
         cell_cfg = cell if isinstance(cell, CellConfig) else load_cell_config(cell or {})
         if cell is None or (isinstance(cell, dict) and "material" not in cell):
             cell_cfg = cell_cfg.model_copy(update={"material": material})
-        # The turntable presents the subtask's side (envs/subtasks.py).
-        cell_cfg = scene.cell_config(cell_cfg)
+        # The turntable presents the subtask's side (envs/subtasks.py); a region's working
+        # configuration already stands so.
+        if patch is None:
+            cell_cfg = scene.cell_config(cell_cfg)
         self.cfg = config if isinstance(config, EnvConfig) else EnvConfig(**(config or {}))
         if self.cfg.randomization.ft_noise:
             ft = cell_cfg.ft_sensor.model_copy(update={"noise": True})
@@ -137,10 +146,18 @@ class PaperWrapEnv(gym.Env):
         self.force_axis = self.phase.has_force_axis and (paper or self.phase is Phase.CT1)
         self.render_mode = render_mode
         # paper=False: the cell without the sheet, the paper's stage 1 (position gains only).
-        self.cell = PaperCell(cell_cfg, kind, paper=paper)
-        self._sheet = (
-            chained_sheet(cell_cfg, kind) if paper and self.cfg.start == "chained" else None
-        )
+        if patch is not None:
+            rnd = self.cfg.randomization
+            if not paper or rnd.box_shift > 0 or rnd.box_yaw > 0:
+                raise ValueError(
+                    "a region of the whole sheet lies where the wrap left it, with the paper: "
+                    "set randomization.box_shift and randomization.box_yaw to 0 and keep paper"
+                )
+        self.cell = PaperCell(cell_cfg, kind, paper=paper, patch=patch)
+        # The sheet each episode starts from (None: the scene's own layout).
+        self.start_sheet: SheetState | None = None
+        if patch is None and paper and self.cfg.start == "chained":
+            self.start_sheet = chained_sheet(cell_cfg, kind)
         self.cell_cfg = cell_cfg
         self._base_cell_cfg = cell_cfg  # the configured cell; each episode draws around it
         self._nominal_stiffness: tuple | None = None
@@ -384,7 +401,7 @@ class PaperWrapEnv(gym.Env):
         shift = rng.uniform(-rnd.box_shift, rnd.box_shift, 2)
         dyaw = float(rng.uniform(-rnd.box_yaw, rnd.box_yaw))
         e_scale, strength_scale = 1.0 + rng.uniform(-rnd.material_spread, rnd.material_spread, 2)
-        sheet = self._sheet
+        sheet = self.start_sheet
         if rnd.box_shift > 0 or rnd.box_yaw > 0:
             box = base.box.model_copy(
                 update={
@@ -610,6 +627,8 @@ class PaperWrapEnv(gym.Env):
         try:
             if cell.torn:
                 return classify(torn=True, wrinkled=False, crease_or_fold_held=False, reached=False)
+            if self.kind == "fold" and fold_held:
+                cell.apply_tape()  # a no-op unless the patch names tape vertices (a region)
             cell.set_grasp(False)
             T = bk.tcp_pose()
             q = bk.arm_q()

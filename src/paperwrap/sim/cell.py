@@ -33,6 +33,9 @@ from paperwrap.step_path import step_path
 __all__ = ["HOME_Q", "TOOL", "CellState", "PaperCell", "PhysicsBlowUp", "SheetState"]
 
 PAD_CLEARANCE = 0.03  # m from the TCP to the nearest sheet vertex before pad contacts return
+# m: a tape vertex further than this off its rest on the face is not where a hand lays tape
+# (the same tolerance as a vertex lying on the top face, sim/wrap_region.ON_FACE_TOL)
+TAPE_REACH = 0.003
 _MAX_SPEED = 50.0  # m/s or rad/s in any dof: far beyond anything physical in this cell
 _BAD_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQACC,
@@ -189,20 +192,26 @@ class PaperCell:
                 self._pads_wait_clear = True
 
     def apply_tape(self) -> tuple[int, ...]:
-        """Tape the patch's tape vertices (PatchGeometry.tape_vertices) where they lie now:
-        each is held there from here on, on the face (the patch's face, raised a paper
-        thickness per layer already on it) if the fold has pressed it in. Returns them."""
+        """Tape the patch's tape vertices (PatchGeometry.tape_vertices) where they lie now, if
+        they lie on the face (within TAPE_REACH of their rest there: the patch's face, raised a
+        paper thickness per layer already on it): each is held there from here on, on the face
+        if the fold has pressed it in. Returns the vertices taped."""
         patch = self.cm.patch
         n = np.asarray(patch.face_normal, dtype=float)
         r = self.cfg.physics.paper_radius
         rest = float(n @ patch.face_point) + 2 * r * patch.layers_under
+        taped = []
         for eq, vi in zip(self.cm.tape_eq, patch.tape_vertices, strict=True):
             x = self.data.xpos[self.cm.vert_body[vi]].copy()
-            x += max(rest - float(n @ x), 0.0) * n
+            off = float(n @ x) - rest
+            if off > TAPE_REACH:
+                continue  # the fold did not lay it on the face: there is nothing to tape it to
+            x -= min(off, 0.0) * n
             self.model.eq_data[eq, 0:3] = 0.0
             self.model.eq_data[eq, 3:6] = x
             self.data.eq_active[eq] = True
-        return tuple(patch.tape_vertices)
+            taped.append(vi)
+        return tuple(taped)
 
     @property
     def layers_under(self) -> int:

@@ -1,0 +1,101 @@
+"""The wrap on one sheet (experiments/wrap.py, `paperwrap wrap`): the learned parts run on the
+whole sheet's regions, the faces' coverage is read off the sheet, bad input is refused."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from paperwrap.cli import app
+from paperwrap.config import CellConfig
+from paperwrap.experiments.wrap import WrapError, face_coverage, run_wrap
+from paperwrap.sim.wrap_sheet import WrapSheet
+
+
+@pytest.fixture(scope="module")
+def cfg() -> CellConfig:
+    return CellConfig()
+
+
+@pytest.fixture(scope="module")
+def sheet(cfg: CellConfig) -> WrapSheet:
+    return WrapSheet.for_cell(cfg)
+
+
+def test_coverage_reads_where_the_sheet_lies(sheet: WrapSheet) -> None:
+    flat = sheet.initial_state()
+    assert face_coverage(sheet, flat) == {"-y": 0.0, "+y": 0.0, "top": 0.0}
+    L, W, H = sheet.box_size
+    over = flat.positions.copy()
+    over[:, 2] = H + sheet.radius  # the whole sheet laid over the top
+    assert face_coverage(sheet, flat.with_update(positions=over))["top"] == 1.0
+    half = flat.positions.copy()
+    near = sheet.mesh.uv[:, 1] < sheet.size[1] / 2
+    half[near, 2] = H + sheet.radius  # only the −y half of the sheet over the top
+    top = face_coverage(sheet, flat.with_update(positions=half))["top"]
+    # Half the width, less the one coarse row (30 mm) whose triangles slope down to the table.
+    assert 0.3 < top < 0.5
+    wall = flat.positions.copy()
+    wall[:, 1] = -W / 2 - 0.005  # a sheet standing 5 mm off the −y side covers it
+    wall[:, 2] = sheet.mesh.uv[:, 1] / sheet.size[1] * H  # spread over the face's height
+    assert face_coverage(sheet, flat.with_update(positions=wall))["-y"] > 0.9
+    with pytest.raises(ValueError, match="unknown face"):
+        face_coverage(sheet, flat, faces=("bottom",))
+
+
+def test_bad_settings_and_subtasks_are_refused_before_anything_runs(cfg: CellConfig) -> None:
+    with pytest.raises(WrapError, match="unknown setting"):
+        run_wrap(cfg, setting="best")
+    with pytest.raises(WrapError, match="unknown nominal"):
+        run_wrap(cfg, setting="scripted", nominal="human")
+    with pytest.raises(WrapError, match="no subtask FT-9"):
+        run_wrap(cfg, setting="scripted", ids=("FT-9",))
+
+
+def test_stale_policies_are_refused_with_the_flag_that_runs_them(cfg, tmp_path) -> None:
+    from paperwrap.rl.evaluate import default_policy_dir
+    from paperwrap.rl.policy_file import load_policy
+    from paperwrap.rl.stale import stale_reason
+
+    ft = default_policy_dir() / "FT-stage2" / "policy.pt"
+    if not stale_reason(load_policy(ft).meta):
+        pytest.skip("the committed FT policy is current")
+    with pytest.raises(WrapError, match="--allow-stale"):
+        run_wrap(cfg, ids=("FT-1",))
+    with pytest.raises(WrapError, match="no policy at"):
+        run_wrap(cfg, ids=("FT-1",), policies=tmp_path)
+
+
+def test_the_learned_system_runs_a_fold_on_the_whole_sheet(cfg: CellConfig) -> None:
+    """FT-1 as an environment episode on its region, the IL networks estimating the phase:
+    every estimate names FT; a tear stops the wrap, and what follows is recorded as not run."""
+    res, state = run_wrap(cfg, ids=("FT-1", "CT1-1"), allow_stale=True, progress=False)
+    ft1, ct11 = res.subtasks
+    assert ft1.id == "FT-1" and ft1.steps > 10 and ft1.phase_accuracy == 1.0
+    assert ft1.outcome in ("success", "tear", "wrinkle", "no_crease", "not_reached")
+    assert np.isfinite(ft1.peak_force_n) and ft1.peak_force_n > 0
+    if state.torn:
+        assert ct11.outcome == "not run (torn)" and ct11.steps == 0 and not res.success
+    else:
+        assert ct11.steps > 0
+    assert state.history[0] == "FT-1"
+    assert res.stale_policies  # said, not hidden
+    moved = np.linalg.norm(state.positions - WrapSheet.for_cell(cfg).flat_box(), axis=1)
+    assert moved.max() > 0.05  # the flap was lifted off the table
+
+
+@pytest.mark.parametrize(
+    ("args", "says"),
+    [
+        (["--box", "0.5,0.3,0.1"], "cannot cover"),
+        (["--box", "1,2"], "three positive lengths"),
+        (["--seeds", "5-2"], "0 <= A <= B"),
+        (["--policies", "best-fixed"], "not built for the wrap yet"),
+        (["--policies", "/no/such/folder"], "no such folder"),
+    ],
+)
+def test_the_command_refuses_bad_input_with_what_to_do(args, says) -> None:
+    res = CliRunner().invoke(app, ["wrap", "--no-video", *args])
+    assert res.exit_code == 2
+    assert says in " ".join(res.output.replace("│", " ").split())
