@@ -204,7 +204,7 @@ class PaperCell:
         for eq, vi in zip(self.cm.tape_eq, patch.tape_vertices, strict=True):
             x = self.data.xpos[self.cm.vert_body[vi]].copy()
             off = float(n @ x) - rest
-            if off > TAPE_REACH:
+            if abs(off) > TAPE_REACH:
                 continue  # the fold did not lay it on the face: there is nothing to tape it to
             x -= min(off, 0.0) * n
             self.model.eq_data[eq, 0:3] = 0.0
