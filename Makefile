@@ -20,6 +20,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
+	$(BIN)/paperwrap wrap --allow-stale --out runs/wrap
 	$(BIN)/paperwrap demo --out runs/demo
 	$(BIN)/paperwrap plan --out runs/plan
 

@@ -69,6 +69,7 @@ class SubtaskResult:
     phase_accuracy: float | None  # the phase net's estimates that name the subtask's phase
     peak_force_n: float  # largest measured wrist force over the subtask
     steps: int  # policy steps (0: the scripted expert)
+    sim_s: float  # simulated time, settling included
     wall_s: float
     policy: str | None  # the file that acted in the subtask's own phase
 
@@ -160,8 +161,8 @@ def wrap_policies(
 def face_coverage(sheet: WrapSheet, state: WrapSheetState, faces=("-y", "+y", "top")) -> dict:
     """Fraction of each box face under the sheet: the face cut into 5 mm cells, each covered
     where the sheet passes through it within `_COVER_GAP` in front of the face (the sheet
-    sampled at most half a cell apart over its triangles). A flap standing a little off its face still
-    covers it; a part of the face the sheet has not reached does not count."""
+    sampled at most half a cell apart over its triangles). A flap standing a little off its
+    face still covers it; a part of the face the sheet has not reached does not count."""
     L, W, H = sheet.box_size
     tri = state.positions[sheet.mesh.triangles]
     # Samples per triangle side: at most half a cell apart on the largest triangle.
@@ -260,6 +261,7 @@ def _episode(
         if bar is not None:
             bar.close()
         new = region.write_back(state, env.cell, centre, yaw, sub.id)
+        sim_s = env.cell.steps * wcfg.physics.timestep
     finally:
         env.close()
     est = list(getattr(source, "phases", []))
@@ -267,7 +269,8 @@ def _episode(
     outcome = str(info["outcome"])
     res = SubtaskResult(
         id=sub.id, phase=phase, outcome=outcome, success=outcome == "success",
-        phase_accuracy=acc, peak_force_n=peak, steps=t, wall_s=time.perf_counter() - t0,
+        phase_accuracy=acc, peak_force_n=peak, steps=t, sim_s=sim_s,
+        wall_s=time.perf_counter() - t0,
         policy=str(own),
     )  # fmt: skip
     return new, res
@@ -322,7 +325,7 @@ def run_wrap(
             skipped = SubtaskResult(
                 id=sid, phase=PHASE_OF_KIND[sub.kind], outcome="not run (torn)",
                 success=False, phase_accuracy=None, peak_force_n=math.nan, steps=0,
-                wall_s=0.0, policy=None,
+                sim_s=0.0, wall_s=0.0, policy=None,
             )  # fmt: skip
             res.subtasks.append(skipped)
             continue
@@ -336,6 +339,7 @@ def run_wrap(
                 r = SubtaskResult(
                     id=sid, phase=PHASE_OF_KIND[sub.kind], outcome=rec.outcome,
                     success=ok, phase_accuracy=None, peak_force_n=math.nan, steps=0,
+                    sim_s=rec.physics_steps * cfg.physics.timestep,
                     wall_s=time.perf_counter() - t1, policy=None,
                 )  # fmt: skip
             else:
