@@ -26,7 +26,7 @@ def sheet(cfg: CellConfig) -> WrapSheet:
 def test_coverage_reads_where_the_sheet_lies(sheet: WrapSheet) -> None:
     flat = sheet.initial_state()
     assert face_coverage(sheet, flat) == {"-y": 0.0, "+y": 0.0, "top": 0.0}
-    L, W, H = sheet.box_size
+    _L, W, H = sheet.box_size
     over = flat.positions.copy()
     over[:, 2] = H + sheet.radius  # the whole sheet laid over the top
     assert face_coverage(sheet, flat.with_update(positions=over))["top"] == 1.0
@@ -99,3 +99,42 @@ def test_the_command_refuses_bad_input_with_what_to_do(args, says) -> None:
     res = CliRunner().invoke(app, ["wrap", "--no-video", *args])
     assert res.exit_code == 2
     assert says in " ".join(res.output.replace("│", " ").split())
+
+
+def test_an_environment_starts_from_the_wrap_on_its_region(monkeypatch, tmp_path) -> None:
+    """start "wrap": CT1-1 simulates its region of the whole sheet as the scripted wrap's FT-1
+    leaves it (cached, rebuilt when missing); the seed draws the start variant."""
+    from paperwrap.envs import PaperWrapEnv
+    from paperwrap.sim.wrap_starts import wrap_start_state
+
+    monkeypatch.setenv("PAPERWRAP_CACHE", str(tmp_path))
+    cfg = {"start": "wrap", "wrap_variants": 1, "randomization": {"box_shift": 0, "box_yaw": 0}}
+    env = PaperWrapEnv(subtask="CT1-1", config=cfg)
+    try:
+        assert len(list(tmp_path.glob("wrap-FT-1-*.npz"))) == 1  # FT-1's end, cached
+        _sheet, state = wrap_start_state(env._wrap_cfg, "CT1-1")
+        assert state.history == ("FT-1",) and state.taped.sum() == 1
+        patch = env.cell.cm.patch
+        assert len(patch.positions) > 200  # the region, not the 77-vertex patch
+        obs, _ = env.reset(seed=3)
+        assert np.isfinite(obs).all()
+        x = env.cell.data.flexvert_xpos
+        # The flap stands folded over the top where FT-1 left it, not flat on the table.
+        assert x[:, 2].max() > env.cell_cfg.scene_box.size[2]
+        for _ in range(3):
+            obs, r, *_ = env.step(np.zeros(13, dtype=np.float32))
+        assert np.isfinite(obs).all() and np.isfinite(r)
+    finally:
+        env.close()
+
+
+def test_start_from_the_wrap_refuses_what_it_cannot_do() -> None:
+    from paperwrap.envs import PaperWrapEnv
+
+    with pytest.raises(ValueError, match="box_shift"):
+        PaperWrapEnv(subtask="FT-1", config={"start": "wrap"})  # the default draws a box shift
+    with pytest.raises(ValueError, match="only the long sides"):
+        PaperWrapEnv(
+            subtask="CT1-5",
+            config={"start": "wrap", "randomization": {"box_shift": 0, "box_yaw": 0}},
+        )

@@ -232,8 +232,11 @@ class EnvConfig(_Strict):
     # nominal moves at the demonstrations' human pace (slower than the scripted expert).
     max_steps: int = Field(default=400, ge=10, le=5000)
     # "chained": start from the sheet the scripted predecessor leaves (CT1 presses the flap FT
-    # folded); "scene": the scene's own start layout.
-    start: Literal["chained", "scene"] = "chained"
+    # folded); "scene": the scene's own start layout; "wrap": the subtask's region of the whole
+    # sheet as the scripted wrap leaves it (sim/wrap_starts.py; the long sides so far).
+    start: Literal["chained", "scene", "wrap"] = "chained"
+    # start "wrap": how many start variants the episodes' seeds draw among (0: the expert's own)
+    wrap_variants: int = Field(default=4, ge=1, le=64)
     n_il: int = Field(default=5, ge=1, le=100)  # the nominal via-point refreshes every n_IL steps
     f_max: float = Field(default=25.0, gt=0, le=FT_RANGE_N)  # N: the episode ends above it
     position_tolerance: float = Field(default=0.010, gt=0)  # m (the paper)

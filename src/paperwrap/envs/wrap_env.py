@@ -127,11 +127,25 @@ class PaperWrapEnv(gym.Env):
         cell_cfg = cell if isinstance(cell, CellConfig) else load_cell_config(cell or {})
         if cell is None or (isinstance(cell, dict) and "material" not in cell):
             cell_cfg = cell_cfg.model_copy(update={"material": material})
+        self.cfg = config if isinstance(config, EnvConfig) else EnvConfig(**(config or {}))
+        self._wrap_cfg: CellConfig | None = None  # start "wrap": the wrap's cell, box unturned
+        self._variant = 0
+        self.subtask = subtask
+        rnd = self.cfg.randomization
+        if (patch is not None or self.cfg.start == "wrap") and (
+            not paper or rnd.box_shift > 0 or rnd.box_yaw > 0
+        ):
+            raise ValueError(
+                "a region of the whole sheet lies where the wrap left it, with the paper: "
+                "set randomization.box_shift and randomization.box_yaw to 0 and keep paper"
+            )
+        if self.cfg.start == "wrap" and patch is None:
+            self._wrap_cfg = cell_cfg
+            patch, cell_cfg, wrap_sheet = self._wrap_region(0)
         # The turntable presents the subtask's side (envs/subtasks.py); a region's working
         # configuration already stands so.
         if patch is None:
             cell_cfg = scene.cell_config(cell_cfg)
-        self.cfg = config if isinstance(config, EnvConfig) else EnvConfig(**(config or {}))
         if self.cfg.randomization.ft_noise:
             ft = cell_cfg.ft_sensor.model_copy(update={"noise": True})
             cell_cfg = cell_cfg.model_copy(update={"ft_sensor": ft})
@@ -146,18 +160,13 @@ class PaperWrapEnv(gym.Env):
         self.force_axis = self.phase.has_force_axis and (paper or self.phase is Phase.CT1)
         self.render_mode = render_mode
         # paper=False: the cell without the sheet, the paper's stage 1 (position gains only).
-        if patch is not None:
-            rnd = self.cfg.randomization
-            if not paper or rnd.box_shift > 0 or rnd.box_yaw > 0:
-                raise ValueError(
-                    "a region of the whole sheet lies where the wrap left it, with the paper: "
-                    "set randomization.box_shift and randomization.box_yaw to 0 and keep paper"
-                )
         self.cell = PaperCell(cell_cfg, kind, paper=paper, patch=patch)
         # The sheet each episode starts from (None: the scene's own layout).
         self.start_sheet: SheetState | None = None
         if patch is None and paper and self.cfg.start == "chained":
             self.start_sheet = chained_sheet(cell_cfg, kind)
+        if self._wrap_cfg is not None:
+            self.start_sheet = wrap_sheet(self.cell)
         self.cell_cfg = cell_cfg
         self._base_cell_cfg = cell_cfg  # the configured cell; each episode draws around it
         self._nominal_stiffness: tuple | None = None
@@ -201,6 +210,33 @@ class PaperWrapEnv(gym.Env):
         self._sim_world = self.backend.simulated_world() is self.cell
         self.fault: BackendFault | None = None
 
+    def _wrap_region(self, variant: int):
+        """(patch, working cell config, start-sheet maker) of this subtask's region of the
+        whole sheet, as variant ``variant`` of the scripted wrap leaves it."""
+        from paperwrap.sim.wrap_region import RegionScene
+        from paperwrap.sim.wrap_run import region_spec, working_config
+        from paperwrap.sim.wrap_starts import wrap_start_state
+        from paperwrap.task import make_plan
+
+        cfg = self._wrap_cfg
+        sheet, state = wrap_start_state(cfg, self.subtask, variant)
+        sub = make_plan(cfg).by_id(self.subtask)
+        region = RegionScene(sheet, region_spec(sheet, sub))
+        patch = region.patch(state, cfg.box.centre, cfg.box.yaw + sub.turntable_yaw)
+        return patch, working_config(cfg, sub), lambda cell: region.start_sheet(cell, state)
+
+    def _draw_wrap_start(self) -> None:
+        """Start "wrap": this episode's start variant, drawn by the episode's seed; the cell is
+        rebuilt on its region when the variant changes."""
+        v = int(self.np_random.integers(self.cfg.wrap_variants))
+        if v == self._variant:
+            return
+        patch, cfg, start = self._wrap_region(v)
+        self.cell.close()
+        self.cell = PaperCell(cfg, self.kind, paper=True, patch=patch)
+        self.start_sheet = start(self.cell)
+        self._variant = v
+
     # ------------------------------------------------------------------ episode
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -213,6 +249,8 @@ class PaperWrapEnv(gym.Env):
         rng = variation_rng(self.np_random) if var_on else None
         v = draw_variation(var_cfg, rng, self.dt, self._base_cell_cfg.paper.thickness)
         self.variation = v
+        if self._wrap_cfg is not None:
+            self._draw_wrap_start()
         sheet = self._randomize_cell(v)
         cell = self.cell
         if self._backend_is_cell:  # the cell may have been rebuilt at the drawn box pose

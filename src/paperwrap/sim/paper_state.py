@@ -224,9 +224,7 @@ class PaperMonitor:
         # (the fold band and the strips beside it), so that every bend the reading sees is
         # under the crease model; the fold line itself: the fold row's vertices in order.
         reach = cfg.sheet.fold_band + FOLD_SIDE_WIDTH + 1e-9
-        self.crease_edges = np.flatnonzero(
-            interior & (np.abs(across(eu, ev)) <= reach) & span_edge
-        )
+        self.crease_edges = np.flatnonzero(interior & (np.abs(across(eu, ev)) <= reach) & span_edge)
         row = np.flatnonzero(on_line & span_vert)
         self.fold_verts = row[np.argsort(s_vert[row])]
         self.crease_width_per_t, self.load_time_constant = crease_constants()
