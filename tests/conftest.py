@@ -18,6 +18,20 @@ def cfg() -> CellConfig:
     return CellConfig(robot={"base_position": BASE})
 
 
+@pytest.fixture(scope="module")
+def default_cfg() -> CellConfig:
+    """The default cell (its box, sheet and robot base), built once a module."""
+    return CellConfig()
+
+
+@pytest.fixture(scope="module")
+def whole_sheet(default_cfg: CellConfig):
+    """The default cell's whole sheet (sim/wrap_sheet.py)."""
+    from paperwrap.sim.wrap_sheet import WrapSheet
+
+    return WrapSheet.for_cell(default_cfg)
+
+
 @pytest.fixture
 def tiny_rl_train():
     """`paperwrap rl train` of a 10-step CT2 stage 1 plus the given options: a flag that is

@@ -13,17 +13,8 @@ from paperwrap.experiments.wrap import WrapError, face_coverage, run_wrap
 from paperwrap.sim.wrap_sheet import WrapSheet
 
 
-@pytest.fixture(scope="module")
-def cfg() -> CellConfig:
-    return CellConfig()
-
-
-@pytest.fixture(scope="module")
-def sheet(cfg: CellConfig) -> WrapSheet:
-    return WrapSheet.for_cell(cfg)
-
-
-def test_coverage_reads_where_the_sheet_lies(sheet: WrapSheet) -> None:
+def test_coverage_reads_where_the_sheet_lies(whole_sheet: WrapSheet) -> None:
+    sheet = whole_sheet
     flat = sheet.initial_state()
     assert face_coverage(sheet, flat) == {"-y": 0.0, "+y": 0.0, "top": 0.0}
     _L, W, H = sheet.box_size
@@ -44,7 +35,10 @@ def test_coverage_reads_where_the_sheet_lies(sheet: WrapSheet) -> None:
         face_coverage(sheet, flat, faces=("bottom",))
 
 
-def test_bad_settings_and_subtasks_are_refused_before_anything_runs(cfg: CellConfig) -> None:
+def test_bad_settings_and_subtasks_are_refused_before_anything_runs(
+    default_cfg: CellConfig,
+) -> None:
+    cfg = default_cfg
     with pytest.raises(WrapError, match="unknown setting"):
         run_wrap(cfg, setting="best")
     with pytest.raises(WrapError, match="unknown nominal"):
@@ -53,7 +47,8 @@ def test_bad_settings_and_subtasks_are_refused_before_anything_runs(cfg: CellCon
         run_wrap(cfg, setting="scripted", ids=("FT-9",))
 
 
-def test_stale_policies_are_refused_with_the_flag_that_runs_them(cfg, tmp_path) -> None:
+def test_stale_policies_are_refused_with_the_flag_that_runs_them(default_cfg, tmp_path) -> None:
+    cfg = default_cfg
     from paperwrap.rl.evaluate import default_policy_dir
     from paperwrap.rl.policy_file import load_policy
     from paperwrap.rl.stale import stale_reason
@@ -67,9 +62,10 @@ def test_stale_policies_are_refused_with_the_flag_that_runs_them(cfg, tmp_path) 
         run_wrap(cfg, ids=("FT-1",), policies=tmp_path)
 
 
-def test_the_learned_system_runs_a_fold_on_the_whole_sheet(cfg: CellConfig) -> None:
+def test_the_learned_system_runs_a_fold_on_the_whole_sheet(default_cfg: CellConfig) -> None:
     """FT-1 as an environment episode on its region, the IL networks estimating the phase:
     every estimate names FT; a tear stops the wrap, and what follows is recorded as not run."""
+    cfg = default_cfg
     res, state = run_wrap(cfg, ids=("FT-1", "CT1-1"), allow_stale=True, progress=False)
     ft1, ct11 = res.subtasks
     assert ft1.id == "FT-1" and ft1.steps > 10 and ft1.phase_accuracy == 1.0

@@ -519,6 +519,23 @@ def calibrated_bend_yield(cfg: CellConfig) -> float:
     return load_calibration().bend_yield(cfg.paper, cfg.sheet.spacing_fine)
 
 
+def _pin_to_world(spec: mujoco.MjSpec, name: str, body: str) -> mujoco.MjsEquality:
+    """A rigid connect of a paper vertex's body to the world (its anchor set after compile)."""
+    eq = spec.add_equality(
+        type=mujoco.mjtEq.mjEQ_CONNECT,
+        name=name,
+        name1=body,
+        name2="world",
+        objtype=mujoco.mjtObj.mjOBJ_BODY,
+    )
+    eq.solref = [-GRASP_STIFFNESS, -GRASP_DAMPING]
+    # Paper vertices weigh milligrams: with a time-constant solref, even d = 0.9999 leaves
+    # a regularisation (1−d)/d·(1/m) that holds them like a weak spring (measured: 1 cm lag
+    # at 7 N). A direct stiffness (negative solref) makes the pinch rigid.
+    eq.solimp = [0.9999, 0.9999, 0.001, 0.5, 2]
+    return eq
+
+
 def build_cell(
     cfg: CellConfig,
     kind: str,
@@ -571,16 +588,7 @@ def build_cell(
         eq_names.append(f"grasp{j}")
     for j, vi in enumerate(patch.tape_vertices):
         # Off until the fold lays the vertex down (PaperCell.apply_tape anchors it there).
-        eq = spec.add_equality(
-            type=mujoco.mjtEq.mjEQ_CONNECT,
-            name=f"tape{j}",
-            name1=names[vi],
-            name2="world",
-            objtype=mujoco.mjtObj.mjOBJ_BODY,
-        )
-        eq.active = False
-        eq.solref = [-GRASP_STIFFNESS, -GRASP_DAMPING]
-        eq.solimp = [0.9999, 0.9999, 0.001, 0.5, 2]
+        _pin_to_world(spec, f"tape{j}", names[vi]).active = False
     _add_press_contacts(spec, cfg, kind)
     _add_pinch_squeeze(spec, cfg, kind)
     rail = _hold_rail(cfg, kind) if patch.held_slides else None
@@ -609,18 +617,7 @@ def build_cell(
                 eq.solref = [-GRASP_STIFFNESS, -GRASP_DAMPING]
                 eq.solimp = [0.9999, 0.9999, 0.001, 0.5, 2]
             continue
-        eq = spec.add_equality(
-            type=mujoco.mjtEq.mjEQ_CONNECT,
-            name=f"hold{i}",
-            name1=names[i],
-            name2="world",
-            objtype=mujoco.mjtObj.mjOBJ_BODY,
-        )
-        eq.solref = [-GRASP_STIFFNESS, -GRASP_DAMPING]
-        # Paper vertices weigh milligrams: with a time-constant solref, even d = 0.9999 leaves
-        # a regularisation (1−d)/d·(1/m) that holds them like a weak spring (measured: 1 cm lag
-        # at 7 N). A direct stiffness (negative solref) makes the pinch rigid.
-        eq.solimp = [0.9999, 0.9999, 0.001, 0.5, 2]
+        _pin_to_world(spec, f"hold{i}", names[i])
     model = spec.compile()
     # Held vertices: anchored at their start position in the world, not at the flat layout.
     for i in np.flatnonzero(patch.held if rail is None else []):
