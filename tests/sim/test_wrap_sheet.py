@@ -309,3 +309,35 @@ def test_a_tape_vertex_off_the_face_is_not_taped(cfg: CellConfig, sheet: WrapShe
         assert cell.apply_tape() == () and cell.taped == ()
     finally:
         cell.close()
+
+
+def test_the_springback_read_runs_until_the_sheet_is_still(
+    cfg: CellConfig, sheet: WrapSheet, after_ft1
+) -> None:
+    """A region of the whole sheet springs back for seconds: the read runs on until the angle
+    is still (1.5 s over-read the top edge's retained angle by ~5°); a patch is still by 1.5 s,
+    and there the read is the 1.5 s one, bit for bit."""
+    state, _ = after_ft1
+    sub = make_plan(cfg).by_id("CT1-2")
+    region = RegionScene(sheet, region_spec(sheet, sub))
+    patch = region.patch(state, cfg.box.centre, cfg.box.yaw + sub.turntable_yaw)
+    cell = PaperCell(working_config(cfg, sub), sub.kind, patch=patch)
+    try:
+        cell.reset(seed=0, sheet=region.start_sheet(cell, state))
+        mon = cell.monitor
+        read = mon.retained_fold_angle(cell.data)
+        early = mon.retained_fold_angle(cell.data, converge=False)
+        late = mon.retained_fold_angle(cell.data, 6.0, converge=False)
+        assert abs(read - late) < math.radians(0.3)
+        assert early - read > math.radians(2.0)
+    finally:
+        cell.close()
+    press = PaperCell(CellConfig(), "press")
+    try:
+        press.reset(seed=0)
+        mon = press.monitor
+        assert mon.retained_fold_angle(press.data) == mon.retained_fold_angle(
+            press.data, converge=False
+        )
+    finally:
+        press.close()

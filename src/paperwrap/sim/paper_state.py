@@ -59,6 +59,12 @@ WRINKLE_STANDOFF_RMS_M = 0.004  # reported; see PaperState.wrinkled
 # A crease is formed when the sheet, released, keeps at least this fraction of the fold angle.
 CREASE_RETAINED_FRACTION = 0.25
 TEAR_PERSISTENCE_STEPS = 2
+# The springback read runs on until the fold angle moves less than SPRINGBACK_TOL_DEG over
+# SPRINGBACK_CHECK_S, for at most SPRINGBACK_MAX_S (BS 6965-1 reads crease recovery after 15 s;
+# the patches are still by 1.5 s, the whole sheet's regions by 3-6 s).
+SPRINGBACK_CHECK_S = 0.5
+SPRINGBACK_TOL_DEG = 0.1
+SPRINGBACK_MAX_S = 6.0
 FOLD_SIDE_WIDTH = 0.03  # m, strip beyond the fold band whose normal the fold angle reads
 
 
@@ -569,8 +575,18 @@ class PaperMonitor:
         cos = float(n1 @ n2 / (np.linalg.norm(n1) * np.linalg.norm(n2)))
         return math.acos(min(1.0, max(-1.0, cos)))
 
-    def retained_fold_angle(self, data: mujoco.MjData, seconds: float = 1.5) -> float:
-        """Fold angle that stays when the sheet is released (springback test)."""
+    def retained_fold_angle(
+        self, data: mujoco.MjData, seconds: float = 1.5, *, converge: bool = True
+    ) -> float:
+        """Fold angle that stays when the sheet is released (springback test).
+
+        The released copy springs back for ``seconds``, then on in steps of
+        SPRINGBACK_CHECK_S until the angle moves less than SPRINGBACK_TOL_DEG over one (the
+        angle before that step is the read) or SPRINGBACK_MAX_S have passed. A patch has
+        sprung back by 1.5 s (the read equals the 6 s one to 0.01°); a region of the whole
+        sheet springs on for seconds (1.5 s over-read its retained angle by ~5°).
+        ``converge=False``: the read at ``seconds``, whatever it is.
+        """
         model, sdata, qadr = self._springback_model()
         x = data.flexvert_xpos
         for i, adr in enumerate(qadr):
@@ -578,9 +594,22 @@ class PaperMonitor:
                 sdata.qpos[adr] = x[i] - self._sb_rest[i]
         sdata.plastic[:] = data.plastic[self.plastic_adr : self.plastic_adr + model.nplastic]
         mujoco.mj_forward(model, sdata)
-        for _ in range(round(seconds / model.opt.timestep)):
+        dt = model.opt.timestep
+        for _ in range(round(seconds / dt)):
             mujoco.mj_step(model, sdata)
-        return self.fold_angle(sdata.flexvert_xpos)
+        angle = self.fold_angle(sdata.flexvert_xpos)
+        if not converge:
+            return angle
+        t, tol = seconds, math.radians(SPRINGBACK_TOL_DEG)
+        while t < SPRINGBACK_MAX_S - 1e-9:
+            for _ in range(round(SPRINGBACK_CHECK_S / dt)):
+                mujoco.mj_step(model, sdata)
+            t += SPRINGBACK_CHECK_S
+            after = self.fold_angle(sdata.flexvert_xpos)
+            if abs(after - angle) < tol:
+                return angle
+            angle = after
+        return angle
 
     def crease_formed(self, data: mujoco.MjData) -> tuple[bool, float]:
         retained = self.retained_fold_angle(data)
