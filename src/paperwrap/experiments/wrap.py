@@ -291,6 +291,8 @@ def run_wrap(
 ) -> tuple[WrapResult, WrapSheetState]:
     """Run the wrap's subtasks ``ids`` in plan order on one sheet; (result, final sheet).
 
+    ``seed``: the run's seed; its subtask k runs on seed + 1000·k.
+
     Bad input raises `WrapError` before anything runs (a setting without policies, a missing
     or stale policy, a sheet too small for the box: PlanError); a subtask that blows the
     physics up stops the wrap cleanly, with the subtasks so far and the sheet they left.
@@ -329,8 +331,9 @@ def run_wrap(
             )  # fmt: skip
             res.subtasks.append(skipped)
             continue
-        # Seeds per subtask from the run's seed: disjoint across runs for up to 100 subtasks.
-        sub_seed = 100 * seed + k
+        # Subtask k of the run takes seed + 1000·k (rl.evaluate.trial_seed's count): runs
+        # seed0 + i (i < 1000) of a seed range stay inside it and apart.
+        sub_seed = seed + 1000 * k
         try:
             if setting == "scripted":
                 t1 = time.perf_counter()
