@@ -19,7 +19,6 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # the still renders offscreen, as the CLI does
 
-import numpy as np
 
 from paperwrap.config import CellConfig
 from paperwrap.sim.wrap_run import LONG_SIDE_IDS, SubtaskRecord, json_safe, run_sequence
@@ -56,15 +55,11 @@ def main() -> None:
         cfg, plan, ids, seed=args.seed, layers=args.layers, on_record=show
     )
     if args.save:
-        np.savez(
-            args.save,
-            positions=state.positions,
-            edge_plastic=state.edge_plastic,
-            torn=state.torn,
-            taped=state.taped,
-            history=np.array(state.history),
-            mesh_digest=state.mesh_digest,
-        )
+        from pathlib import Path
+
+        from paperwrap.sim.wrap_starts import save_state
+
+        save_state(Path(args.save), state)
     if args.still:
         import imageio.v3 as iio
 

@@ -48,18 +48,31 @@ def test_bad_settings_and_subtasks_are_refused_before_anything_runs(
 
 
 def test_stale_policies_are_refused_with_the_flag_that_runs_them(default_cfg, tmp_path) -> None:
-    cfg = default_cfg
-    from paperwrap.rl.evaluate import default_policy_dir
-    from paperwrap.rl.policy_file import load_policy
-    from paperwrap.rl.stale import stale_reason
+    """A policy folder of stale policies: refused, naming why and --allow-stale; with the flag
+    they are run and named. A folder without the policies: refused, naming the path."""
+    import shutil
 
-    ft = default_policy_dir() / "FT-stage2" / "policy.pt"
-    if not stale_reason(load_policy(ft).meta):
-        pytest.skip("the committed FT policy is current")
-    with pytest.raises(WrapError, match="--allow-stale"):
-        run_wrap(cfg, ids=("FT-1",))
+    import torch
+
+    from paperwrap.experiments.wrap import wrap_policies
+    from paperwrap.rl.evaluate import default_policy_dir
+
+    cfg = default_cfg
+    for name in ("FT-stage2", "CT1-stage2"):
+        (tmp_path / name).mkdir()
+        shutil.copy(default_policy_dir() / name / "policy.pt", tmp_path / name / "policy.pt")
+    for name in ("FT-stage2", "CT1-stage2"):  # marked stale, for a reason of this test's
+        path = tmp_path / name / "policy.pt"
+        state = torch.load(path, map_location="cpu", weights_only=False)
+        state["meta"]["stale"] = {"since": "today", "why": f"{name} test", "retrain": "retrain"}
+        torch.save(state, path)
+    with pytest.raises(WrapError, match=r"FT-stage2 test.*--allow-stale"):
+        wrap_policies("learned", "medium", tmp_path)
+    *_, stale = wrap_policies("learned", "medium", tmp_path, allow_stale=True)
+    said = " ".join(stale)
+    assert len(stale) == 2 and "FT-stage2 test" in said and "CT1-stage2 test" in said
     with pytest.raises(WrapError, match="no policy at"):
-        run_wrap(cfg, ids=("FT-1",), policies=tmp_path)
+        run_wrap(cfg, ids=("FT-1",), policies=tmp_path / "empty")
 
 
 def test_the_learned_system_runs_a_fold_on_the_whole_sheet(default_cfg: CellConfig) -> None:

@@ -341,3 +341,20 @@ def test_the_springback_read_runs_until_the_sheet_is_still(
         )
     finally:
         press.close()
+
+
+def test_a_saved_state_reads_back_and_a_corrupt_one_is_dropped(sheet: WrapSheet, tmp_path):
+    from paperwrap.sim.wrap_starts import load_state, save_state
+
+    state = sheet.initial_state()
+    taped = state.taped.copy()
+    taped[3] = True
+    state = state.with_update(taped=taped, history=("FT-1",), torn=True)
+    save_state(tmp_path / "s.npz", state)
+    back = load_state(tmp_path / "s.npz", sheet)
+    np.testing.assert_array_equal(back.positions, state.positions)
+    np.testing.assert_array_equal(back.taped, taped)
+    assert back.history == ("FT-1",) and back.torn and back.mesh_digest == sheet.digest
+    (tmp_path / "bad.npz").write_bytes(b"not a state")
+    assert load_state(tmp_path / "bad.npz", sheet) is None
+    assert not (tmp_path / "bad.npz").exists()  # dropped, to be rebuilt

@@ -213,16 +213,14 @@ class PaperWrapEnv(gym.Env):
     def _wrap_region(self, variant: int):
         """(patch, working cell config, start-sheet maker) of this subtask's region of the
         whole sheet, as variant ``variant`` of the scripted wrap leaves it."""
-        from paperwrap.sim.wrap_region import RegionScene
-        from paperwrap.sim.wrap_run import region_spec, working_config
+        from paperwrap.sim.wrap_run import subtask_region, working_config
         from paperwrap.sim.wrap_starts import wrap_start_state
         from paperwrap.task import make_plan
 
         cfg = self._wrap_cfg
         sheet, state = wrap_start_state(cfg, self.subtask, variant)
         sub = make_plan(cfg).by_id(self.subtask)
-        region = RegionScene(sheet, region_spec(sheet, sub))
-        patch = region.patch(state, cfg.box.centre, cfg.box.yaw + sub.turntable_yaw)
+        region, patch = subtask_region(cfg, sheet, state, sub)
         return patch, working_config(cfg, sub), lambda cell: region.start_sheet(cell, state)
 
     def _draw_wrap_start(self) -> None:

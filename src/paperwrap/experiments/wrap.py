@@ -24,12 +24,11 @@ import numpy as np
 
 from paperwrap.config import CellConfig
 from paperwrap.config.phases import PHASE_OF_KIND
-from paperwrap.sim.wrap_region import RegionScene
 from paperwrap.sim.wrap_run import (
     LONG_SIDE_IDS,
     json_safe,
-    region_spec,
     run_subtask,
+    subtask_region,
     working_config,
 )
 from paperwrap.sim.wrap_sheet import WrapSheet, WrapSheetState
@@ -224,11 +223,9 @@ def _episode(
     rnd.update(box_shift=0.0, box_yaw=0.0)  # the box stays where the sheet lies under it
     env_cfg["randomization"] = rnd
     wcfg = working_config(cfg, sub)
-    spec = region_spec(sheet, sub)
-    region = RegionScene(sheet, spec)
+    region, patch = subtask_region(cfg, sheet, state, sub)
     centre = cfg.box.centre
     yaw = cfg.box.yaw + sub.turntable_yaw
-    patch = region.patch(state, centre, yaw)
     source = make_nominal_source(nominal)
     t0 = time.perf_counter()
     env = PaperWrapEnv(

@@ -33,9 +33,9 @@ from paperwrap.step_path import step_path
 __all__ = ["HOME_Q", "TOOL", "CellState", "PaperCell", "PhysicsBlowUp", "SheetState"]
 
 PAD_CLEARANCE = 0.03  # m from the TCP to the nearest sheet vertex before pad contacts return
-# m: a tape vertex further than this off its rest on the face is not where a hand lays tape
-# (the same tolerance as a vertex lying on the top face, sim/wrap_region.ON_FACE_TOL)
-TAPE_REACH = 0.003
+# A vertex counts as lying on a face when it is within this of its rest there [m]: a tape vertex
+# further off is not where a hand lays tape (sim/wrap_region reads a layer on the top so too).
+ON_FACE_TOL = 0.003
 _MAX_SPEED = 50.0  # m/s or rad/s in any dof: far beyond anything physical in this cell
 _BAD_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQACC,
@@ -193,7 +193,7 @@ class PaperCell:
 
     def apply_tape(self) -> tuple[int, ...]:
         """Tape the patch's tape vertices (PatchGeometry.tape_vertices) where they lie now, if
-        they lie on the face (within TAPE_REACH of their rest there: the patch's face, raised a
+        they lie on the face (within ON_FACE_TOL of their rest there: the patch's face, raised a
         paper thickness per layer already on it): each is held there from here on, on the face
         if the fold has pressed it in. Returns the vertices taped."""
         patch = self.cm.patch
@@ -204,7 +204,7 @@ class PaperCell:
         for eq, vi in zip(self.cm.tape_eq, patch.tape_vertices, strict=True):
             x = self.data.xpos[self.cm.vert_body[vi]].copy()
             off = float(n @ x) - rest
-            if abs(off) > TAPE_REACH:
+            if abs(off) > ON_FACE_TOL:
                 continue  # the fold did not lay it on the face: there is nothing to tape it to
             x -= min(off, 0.0) * n
             self.model.eq_data[eq, 0:3] = 0.0

@@ -27,15 +27,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from paperwrap.config.cell import yaw_rotation
-from paperwrap.sim.cell import PaperCell, SheetState
+from paperwrap.sim.cell import ON_FACE_TOL, PaperCell, SheetState
 from paperwrap.sim.mesh import SheetMesh
 from paperwrap.sim.scene import PatchGeometry
 from paperwrap.sim.wrap_sheet import WrapSheet, WrapSheetState
 
 __all__ = ["LayerCollider", "RegionScene", "RegionSpec", "top_layer_colliders"]
-
-# A vertex counts as lying on the top face when it is within this of the face (box frame) [m].
-ON_FACE_TOL = 0.003
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ import numpy as np
 
 from paperwrap.config import CellConfig
 from paperwrap.sim.cell import PaperCell
-from paperwrap.sim.scene import EDGE_INSET
+from paperwrap.sim.scene import EDGE_INSET, PatchGeometry
 from paperwrap.sim.scripted import ScriptedParams, run_scripted
 from paperwrap.sim.wrap_region import RegionScene, RegionSpec, top_layer_colliders
 from paperwrap.sim.wrap_sheet import WrapSheet, WrapSheetState
@@ -36,6 +36,7 @@ __all__ = [
     "region_spec",
     "run_sequence",
     "run_subtask",
+    "subtask_region",
     "working_config",
 ]
 
@@ -231,6 +232,28 @@ def _layer_order_gap(sheet: WrapSheet, state: WrapSheetState, spec: RegionSpec) 
     return float(1e3 * (a[hit, 2] - top[hit]).min())
 
 
+def subtask_region(
+    cfg: CellConfig,
+    sheet: WrapSheet,
+    state: WrapSheetState,
+    sub: Subtask,
+    *,
+    whole: bool = False,
+    layers: str = "collide",
+) -> tuple[RegionScene, PatchGeometry]:
+    """The region ``sub`` works on and its scene's sheet from ``state``, the box frame at the
+    subtask's turntable angle (``whole``, ``layers``: as `run_subtask`)."""
+    sheet.check_state(state)
+    if layers not in ("collide", "slab", "none"):
+        raise ValueError(f"layers must be 'collide', 'slab' or 'none', got {layers!r}")
+    region = RegionScene(sheet, region_spec(sheet, sub, whole=whole, layers=layers == "collide"))
+    centre = cfg.box.centre
+    yaw = cfg.box.yaw + sub.turntable_yaw  # the box frame's yaw (the sheet's, turntable at 0)
+    slab = layers == "slab"
+    colliders = top_layer_colliders(sheet, state, region, centre, yaw) if slab else ()
+    return region, region.patch(state, centre, yaw, colliders=colliders)
+
+
 def run_subtask(
     cfg: CellConfig,
     sheet: WrapSheet,
@@ -250,17 +273,11 @@ def run_subtask(
     lying on the top face in as one static box (cheap, right only while that layer lies flat);
     "none" lets it pass through.
     """
-    sheet.check_state(state)
     wcfg = working_config(cfg, sub)
-    if layers not in ("collide", "slab", "none"):
-        raise ValueError(f"layers must be 'collide', 'slab' or 'none', got {layers!r}")
-    spec = region_spec(sheet, sub, whole=whole, layers=layers == "collide")
-    region = RegionScene(sheet, spec)
+    region, patch = subtask_region(cfg, sheet, state, sub, whole=whole, layers=layers)
+    spec, colliders = region.spec, patch.colliders
     centre = cfg.box.centre
-    yaw = cfg.box.yaw + sub.turntable_yaw  # the box frame's yaw (the sheet's, turntable at 0)
-    slab = layers == "slab"
-    colliders = top_layer_colliders(sheet, state, region, centre, yaw) if slab else ()
-    patch = region.patch(state, centre, yaw, colliders=colliders)
+    yaw = cfg.box.yaw + sub.turntable_yaw
     t0 = time.perf_counter()
     cell = PaperCell(wcfg, sub.kind, patch=patch)
     try:

@@ -26,7 +26,7 @@ from paperwrap.sim.wrap_run import LONG_SIDE_IDS, run_subtask
 from paperwrap.sim.wrap_sheet import WrapSheet, WrapSheetState
 from paperwrap.task import make_plan
 
-__all__ = ["LATERAL_SPREAD", "variant_params", "wrap_start_state"]
+__all__ = ["LATERAL_SPREAD", "load_state", "save_state", "variant_params", "wrap_start_state"]
 
 # m: how far a variant's folds lay the edge off the plan's middle, at most. The fold scene's
 # own misalignment test uses 5 mm (ScriptedParams.lateral_offset); a hand lays a sheet within
@@ -61,7 +61,8 @@ def _key(cfg: CellConfig, sid: str, variant: int) -> str:
     return h.hexdigest()[:24]
 
 
-def _save(path: Path, state: WrapSheetState) -> None:
+def save_state(path: Path, state: WrapSheetState) -> None:
+    """Write a wrap state as .npz, atomically (what `load_state` reads back)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")
     np.savez(
@@ -72,7 +73,9 @@ def _save(path: Path, state: WrapSheetState) -> None:
     tmp.replace(path)  # atomic: an interrupted run never leaves half a file
 
 
-def _load(path: Path, sheet: WrapSheet) -> WrapSheetState | None:
+def load_state(path: Path, sheet: WrapSheet) -> WrapSheetState | None:
+    """The state at ``path`` if it is one of ``sheet``'s; a corrupt or foreign file is
+    removed and None returned (a cache rebuilds it)."""
     try:
         with np.load(path) as f:
             state = WrapSheetState(
@@ -107,7 +110,7 @@ def wrap_start_state(
     for k in range(len(before), 0, -1):
         path = cache_dir() / f"wrap-{before[k - 1]}-{_key(cfg, before[k - 1], variant)}.npz"
         if use_cache and path.is_file():
-            got = _load(path, sheet)
+            got = load_state(path, sheet)
             if got is not None:
                 state, done = got, before[:k]
                 break
@@ -115,5 +118,5 @@ def wrap_start_state(
         sid = before[i]
         state, _ = run_subtask(cfg, sheet, state, plan.by_id(sid), params=params, seed=i)
         if use_cache:
-            _save(cache_dir() / f"wrap-{sid}-{_key(cfg, sid, variant)}.npz", state)
+            save_state(cache_dir() / f"wrap-{sid}-{_key(cfg, sid, variant)}.npz", state)
     return sheet, state
