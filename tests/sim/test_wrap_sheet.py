@@ -13,9 +13,10 @@ import pytest
 
 from paperwrap.config import CellConfig
 from paperwrap.sim.cell import PaperCell
+from paperwrap.sim.mesh import grid_mesh
 from paperwrap.sim.wrap_region import RegionScene
 from paperwrap.sim.wrap_run import region_spec, working_config
-from paperwrap.sim.wrap_sheet import WrapSheet, box_edge_lines
+from paperwrap.sim.wrap_sheet import WrapSheet, box_edge_lines, corner_creases
 from paperwrap.task import make_plan
 from paperwrap.task.plan import PlanError
 
@@ -51,6 +52,45 @@ def test_every_projected_box_edge_is_a_line_of_mesh_edges(sheet: WrapSheet) -> N
     # Refined across the lines, coarse elsewhere: the sheet costs a few patches, not a fine grid.
     assert np.diff(mesh.v).min() >= 0.5 * 0.008 and np.diff(mesh.v).max() > 0.02
     assert sheet.nvert < 1000
+
+
+def test_each_corner_crease_is_a_line_of_mesh_edges(cfg: CellConfig) -> None:
+    """The ends fold along 45° lines from the top corners: the ends' mesh carries them."""
+    sheet = WrapSheet.for_cell(cfg, ends=True)
+    mesh = sheet.mesh
+    creases = corner_creases(sheet.box_size, sheet.size)
+    assert len(creases) == 8
+    _L, W, H = sheet.box_size
+    a = min(sheet.end, H, W / 2)
+    for name, ((u0, v0), (u1, v1)) in creases.items():
+        assert math.isclose(abs(u1 - u0), a) and math.isclose(abs(v1 - v0), a), name
+        on = np.flatnonzero(
+            np.abs((mesh.uv[:, 0] - u0) * (v1 - v0) - (mesh.uv[:, 1] - v0) * (u1 - u0)) < 1e-12
+        )
+        t = ((mesh.uv[on, 0] - u0) * (u1 - u0) + (mesh.uv[on, 1] - v0) * (v1 - v0)) / a**2 / 2
+        chain = on[np.argsort(t)][(np.sort(t) > -1e-9) & (np.sort(t) < 1 + 1e-9)]
+        assert len(chain) >= 6, f"{name}: {len(chain)} nodes on the crease"
+        assert np.allclose(mesh.uv[chain[[0, -1]]], [(u0, v0), (u1, v1)]), name
+        for i, j in itertools.pairwise(chain):
+            assert (min(i, j), max(i, j)) in sheet.edge_index, f"{name}: no mesh edge {i}-{j}"
+    # The box edges stay node lines, and the mesh stays a few patches' cost.
+    for axis, value, _lo, _hi in box_edge_lines(sheet.box_size, sheet.size).values():
+        assert np.min(np.abs((mesh.u if axis == "u" else mesh.v) - value)) < 1e-12
+    assert sheet.nvert < 1200
+    # The long sides' mesh has no such lines: its diagonals alternate there.
+    plain = WrapSheet.for_cell(cfg)
+    assert plain.digest != sheet.digest and not plain.ends
+
+
+def test_a_crease_across_unequal_spacing_is_refused() -> None:
+    u = np.array([0.0, 0.01, 0.02])
+    with pytest.raises(ValueError, match="spacing must be equal"):
+        grid_mesh(u, np.array([0.0, 0.01, 0.03]), diagonal_lines=(((0.0, 0.0), (0.02, 0.02)),))
+    # Equal spacing passes, and the cells on the line take its diagonal whatever the pattern.
+    m = grid_mesh(u, u, diagonal_lines=(((0.02, 0.0), (0.0, 0.02)),))
+    edges = {tuple(sorted(e)) for t in m.triangles for e in itertools.pairwise([*t, t[0]])}
+    assert (m.index(0, 2), m.index(1, 1)) in {(min(p), max(p)) for p in edges}
+    assert (min(m.index(1, 1), m.index(2, 0)), max(m.index(1, 1), m.index(2, 0))) in edges
 
 
 def test_vertices_under_the_box_are_clamped(sheet: WrapSheet) -> None:

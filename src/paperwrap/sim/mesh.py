@@ -118,15 +118,25 @@ def fold_refined_mesh(
     return grid_mesh(u, v, fold_rows)
 
 
-def grid_mesh(u: np.ndarray, v: np.ndarray, fold_rows: tuple[int, ...] = ()) -> SheetMesh:
+def grid_mesh(
+    u: np.ndarray,
+    v: np.ndarray,
+    fold_rows: tuple[int, ...] = (),
+    diagonal_lines: tuple[tuple[tuple[float, float], tuple[float, float]], ...] = (),
+) -> SheetMesh:
     """Structured triangle mesh on the node axes ``u`` and ``v``.
 
     Diagonals alternate between neighbouring cells so the membrane has no preferred shear
-    direction (a one-way diagonal grid is stiffer in one shear sense).
+    direction (a one-way diagonal grid is stiffer in one shear sense). A cell whose diagonal
+    lies on one of ``diagonal_lines`` (segments ((u0, v0), (u1, v1)) in sheet coordinates) takes
+    that diagonal instead, so the segment is a line of mesh edges the sheet can fold along (the
+    whole sheet's 45° creases at the box's top corners; the patches pass none and keep the
+    alternating pattern).
     """
     nu, nv = len(u), len(v)
     uu, vv = np.meshgrid(u, v, indexing="ij")
     uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
+    forced = _forced_diagonals(u, v, diagonal_lines)
     tris = []
     for iu in range(nu - 1):
         for iv in range(nv - 1):
@@ -134,8 +144,47 @@ def grid_mesh(u: np.ndarray, v: np.ndarray, fold_rows: tuple[int, ...] = ()) -> 
             b = (iu + 1) * nv + iv
             c = (iu + 1) * nv + iv + 1
             d = iu * nv + iv + 1
-            if (iu + iv) % 2 == 0:
+            rising = forced.get((iu, iv), (iu + iv) % 2 == 0)  # diagonal a-c (+u, +v)
+            if rising:
                 tris += [(a, b, c), (a, c, d)]
             else:
                 tris += [(a, b, d), (b, c, d)]
     return SheetMesh(u=u, v=v, uv=uv, triangles=np.array(tris, dtype=int), fold_rows=fold_rows)
+
+
+def _forced_diagonals(
+    u: np.ndarray, v: np.ndarray, lines: tuple, tol: float = 1e-9
+) -> dict[tuple[int, int], bool]:
+    """Cell (iu, iv) → True for the rising diagonal a-c, False for b-d, where a line asks."""
+
+    def on(p: tuple[float, float], seg) -> bool:
+        (u0, v0), (u1, v1) = seg
+        du, dv = u1 - u0, v1 - v0
+        n2 = du * du + dv * dv
+        t = ((p[0] - u0) * du + (p[1] - v0) * dv) / n2
+        cross = abs((p[0] - u0) * dv - (p[1] - v0) * du) / np.sqrt(n2)
+        return cross < tol and -tol <= t <= 1 + tol
+
+    forced: dict[tuple[int, int], bool] = {}
+    for seg in lines:
+        (u0, v0), (u1, v1) = seg
+        if abs(u1 - u0) < tol or abs(v1 - v0) < tol:
+            raise ValueError(f"diagonal line {seg} runs along a node line, not across cells")
+        ius = np.flatnonzero((u >= min(u0, u1) - tol) & (u <= max(u0, u1) + tol))
+        ivs = np.flatnonzero((v >= min(v0, v1) - tol) & (v <= max(v0, v1) + tol))
+        found = 0
+        for iu in ius[:-1]:
+            for iv in ivs[:-1]:
+                if on((u[iu], v[iv]), seg) and on((u[iu + 1], v[iv + 1]), seg):
+                    forced[(iu, iv)] = True
+                    found += 1
+                elif on((u[iu + 1], v[iv]), seg) and on((u[iu], v[iv + 1]), seg):
+                    forced[(iu, iv)] = False
+                    found += 1
+        steps = max(len(ius), len(ivs)) - 1
+        if found != steps or len(ius) != len(ivs):
+            raise ValueError(
+                f"diagonal line {seg} is not a chain of cell diagonals ({found} of {steps} cells): "
+                "the node spacing must be equal in u and v along it"
+            )
+    return forced

@@ -37,7 +37,13 @@ from paperwrap.config.cell import yaw_rotation
 from paperwrap.sim.mesh import SheetMesh, fold_refined_axis, grid_mesh
 from paperwrap.task.plan import PlanError, minimum_sheet_size
 
-__all__ = ["WrapSheet", "WrapSheetState", "box_edge_lines", "check_sheet_covers"]
+__all__ = [
+    "WrapSheet",
+    "WrapSheetState",
+    "box_edge_lines",
+    "check_sheet_covers",
+    "corner_creases",
+]
 
 
 def check_sheet_covers(
@@ -93,11 +99,53 @@ def box_edge_lines(
     }
 
 
-def _axis(length: float, folds: tuple[float, ...], fine: float, coarse: float, band: float):
-    """Node coordinates on [0, length], a node on every fold and at the middle (symmetric)."""
+def corner_creases(
+    box_size: tuple[float, float, float], sheet_size: tuple[float, float]
+) -> dict[str, tuple[tuple[float, float], tuple[float, float]]]:
+    """The 45° creases of the caramel ends on the flat sheet: name → ((u0, v0), (u1, v1)).
+
+    At each top corner of the box the long flap's part beyond the end face meets the end face
+    with 90° of sheet too much: the side wall's part (the side triangle) and the top wall's part
+    each lay a 45° sector on the end face, and the 90° between them stand out as the ear, a
+    double layer whose ridge is the top long edge's line continued beyond the box (a mesh row).
+    The two lines that bound the ear run from the corner (u = e, v = f − H at −x −y) at 45°,
+    one into the top wall's part ("top") and one into the side wall's ("side"), over
+    a = min(e, H, W/2), the ear's length (docs/wrap_plan.md, CT2).
+    """
+    L, W, H = box_size
+    sx, sy = sheet_size
+    e, f = 0.5 * (sx - L), 0.5 * (sy - W)
+    a = min(e, H, 0.5 * W)
+    out = {}
+    for end, uc, du in (("-x", e, -1.0), ("+x", sx - e, 1.0)):
+        for side, vc, dv in (("-y", f - H, 1.0), ("+y", sy - f + H, -1.0)):
+            # dv points from the top corner down the side wall (towards the bottom edge).
+            out[f"{end} {side} side"] = ((uc, vc), (uc + du * a, vc + dv * a))
+            out[f"{end} {side} top"] = ((uc, vc), (uc + du * a, vc - dv * a))
+    return out
+
+
+def _axis(
+    length: float,
+    folds: tuple[float, ...],
+    fine: float,
+    coarse: float,
+    band: float,
+    uniform: tuple[tuple[float, float, float], ...] = (),
+):
+    """Node coordinates on [0, length], a node on every fold and at the middle (symmetric).
+
+    Each ``uniform`` interval (lo, hi, step) on the lower half gets nodes ``step`` apart (the
+    corner squares, where the 45° creases must run through cell corners).
+    """
     half = 0.5 * length
     lo = tuple(x for x in folds if x <= half)
     left, _ = fold_refined_axis(half, lo, fine, coarse, band)
+    for a, b, step in uniform:
+        n = round((b - a) / step)
+        inner = np.linspace(a, b, n + 1)
+        keep = left[(left < a - 0.5 * fine) | (left > b + 0.5 * fine)]
+        left = np.unique(np.concatenate([keep, inner]))
     nodes = np.concatenate([left, length - left[::-1][1:]])
     return nodes
 
@@ -132,10 +180,20 @@ class WrapSheet:
     lines_u: tuple[float, ...]  # u of the node columns on box-edge lines
     lines_v: tuple[float, ...]
     radius: float  # the paper's contact radius (flat sheet at z = radius)
+    ends: bool = False  # the ends' mesh: the corner creases are lines of mesh edges
 
     @staticmethod
-    def for_cell(cfg: CellConfig, size: tuple[float, float] | None = None) -> WrapSheet:
+    def for_cell(
+        cfg: CellConfig, size: tuple[float, float] | None = None, ends: bool = False
+    ) -> WrapSheet:
         """The sheet of ``cfg`` (``cfg.sheet.size`` unless ``size`` is given) round ``cfg.box``.
+
+        ``ends``: the mesh the ends' subtasks fold (the wrap remeshes to it after the long
+        sides, sim/wrap_remesh.py): equal spacing in u and v over the corner squares, each
+        cell's diagonal there along the 45° creases (`corner_creases`). The long sides keep
+        the mesh they were measured on: their taut folds sit at the tear margin at the box's
+        corners, and the squares' sub-millimetre node shifts flip FT-2 to a tear
+        (docs/notes/2026-12-22-whole-sheet.md, seventh session).
 
         Raises PlanError when the sheet is too small for the box (names the short dimension).
         """
@@ -146,13 +204,22 @@ class WrapSheet:
         e, f = 0.5 * (sx - L), 0.5 * (sy - W)
         lines_u = (e - H, e, sx - e, sx - e + H)
         lines_v = (f - H, f, sy - f, sy - f + H)
-        u = _axis(sx, lines_u, sh.spacing_fine, sh.spacing_along_fold, sh.fold_band)
-        v = _axis(sy, lines_v, sh.spacing_fine, sh.spacing_coarse, sh.fold_band)
+        squares_u: tuple[tuple[float, float, float], ...] = ()
+        squares_v: tuple[tuple[float, float, float], ...] = ()
+        creases: tuple = ()
+        if ends:  # the corner squares of the 45° creases: equal spacing in u and v
+            a = min(e, H, 0.5 * W)
+            step = a / max(1, round(a / sh.spacing_fine))  # nearest the fine spacing
+            squares_u = ((e - a, e, step),)
+            squares_v = ((f - H - a, f - H, step), (f - H, f - H + min(a, H), step))
+            creases = tuple(corner_creases((L, W, H), (sx, sy)).values())
+        u = _axis(sx, lines_u, sh.spacing_fine, sh.spacing_along_fold, sh.fold_band, squares_u)
+        v = _axis(sy, lines_v, sh.spacing_fine, sh.spacing_coarse, sh.fold_band, squares_v)
         # Snap the line nodes exactly (the halves are mirrored, so a float off by 1 ulp).
         for axis, lines in ((u, lines_u), (v, lines_v)):
             for x in lines:
                 axis[int(np.argmin(np.abs(axis - x)))] = x
-        mesh = grid_mesh(u, v)
+        mesh = grid_mesh(u, v, diagonal_lines=creases)
         edges = _edges(mesh.triangles)
         uu, vv = mesh.uv[:, 0], mesh.uv[:, 1]
         tol = 1e-9
@@ -167,6 +234,7 @@ class WrapSheet:
             lines_u=lines_u,
             lines_v=lines_v,
             radius=cfg.physics.paper_radius,
+            ends=ends,
         )
 
     @property
