@@ -398,3 +398,41 @@ def test_a_saved_state_reads_back_and_a_corrupt_one_is_dropped(sheet: WrapSheet,
     (tmp_path / "bad.npz").write_bytes(b"not a state")
     assert load_state(tmp_path / "bad.npz", sheet) is None
     assert not (tmp_path / "bad.npz").exists()  # dropped, to be rebuilt
+
+
+def test_a_remeshed_fold_rests_where_the_old_mesh_left_it(cfg: CellConfig, sheet, after_ft1):
+    """FT-1's sheet carried onto the ends' mesh: in the next scene it lies as on the old mesh."""
+    from paperwrap.sim.wrap_remesh import _rest_bend, remesh_state
+    from paperwrap.sim.wrap_run import subtask_region
+
+    state, _ = after_ft1
+    ends = WrapSheet.for_cell(cfg, ends=True)
+    moved, report = remesh_state(state, sheet, ends, cfg.paper)
+    angle, _, _ = _rest_bend(cfg.paper, sheet, state.edge_plastic)
+    length = np.linalg.norm(np.diff(sheet.mesh.uv[sheet.edges], axis=1)[:, 0], axis=1)
+    assert report.new_nodes > 0 and report.dropped_bend < 0.2 * np.sum(np.abs(angle) * length)
+    sub = make_plan(cfg).by_id("CT1-1")
+    out = {}
+    for sh, st in ((sheet, state), (ends, moved)):
+        region, patch = subtask_region(cfg, sh, st, sub)
+        cell = PaperCell(working_config(cfg, sub), sub.kind, patch=patch)
+        try:
+            cell.reset(sheet=region.start_sheet(cell, st))
+            mujoco.mj_forward(cell.model, cell.data)
+            x0 = cell.data.flexvert_xpos.copy()
+            cell.step(100)
+            x = cell.data.flexvert_xpos.copy()
+        finally:
+            cell.close()
+        out[sh.nvert] = (patch.mesh.uv, x0, x)
+    uv_a, _, xa = out[sheet.nvert]
+    uv_b, x0b, xb = out[ends.nvert]
+    # The remeshed sheet settles as little as the old one does (the rest bends carried) ...
+    assert np.percentile(np.linalg.norm(xb - x0b, axis=1), 95) < 1e-3
+    # ... and where both meshes have a node, both sheets are in the same place.
+    key = {(round(u * 1e7), round(v * 1e7)): i for i, (u, v) in enumerate(uv_a)}
+    pairs = [(key[k], j) for j, k in enumerate((round(u * 1e7), round(v * 1e7)) for u, v in uv_b)
+             if k in key]  # fmt: skip
+    ia, ib = np.array(pairs).T
+    assert len(ia) > 100
+    assert np.mean(np.linalg.norm(xa[ia] - xb[ib], axis=1)) < 1e-3
