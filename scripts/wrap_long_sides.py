@@ -2,12 +2,16 @@
 
 FT-1 → CT1-1 → CT1-2 → (turntable) FT-2 → CT1-3 → CT1-4 on the whole sheet (sim/wrap_sheet.py),
 each subtask on its region (sim/wrap_region.py), starting from what the previous one left.
+``--ids`` may add the end subtasks built so far (CT1-6, CT1-8): the sheet is remeshed onto
+the ends' mesh before the first (sim/wrap_remesh.py); ``--start PATH`` starts from a saved
+state (``--save``) instead of the flat sheet.
 Prints one line per subtask (outcome, fold angle at its edge, retained fold, wall time, physics
 steps); ``--json`` prints one JSON object as the last line. ``--save PATH`` keeps the final sheet
 state (numpy .npz: positions in the box frame, plastic bend per hinge, tear latch, taped
 vertices); ``--still PNG`` saves a picture of the sheet round the box from two sides.
 
     python scripts/wrap_long_sides.py [--material medium] [--ids FT-1,CT1-1] [--layers collide]
+    python scripts/wrap_long_sides.py --start runs/long.npz --ids CT1-6 --still end.png
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ def main() -> None:
     ap.add_argument("--layers", default="collide", choices=("collide", "slab", "none"))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--save", default="")
+    ap.add_argument("--start", default="", help="a saved sheet state (--save) to start from")
     ap.add_argument("--still", default="", help="PNG of the final sheet from two sides")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
@@ -50,10 +55,27 @@ def main() -> None:
                 flush=True,
             )
 
+    def remeshed(r) -> None:
+        if not args.json:
+            print(
+                f"remeshed onto the ends' mesh: {r.shared_nodes} nodes kept, {r.new_nodes} "
+                f"placed on the sheet, {r.kept_hinges} hinges carry a rest bend, "
+                f"{r.dropped_bend:.3f} rad·m of bend dropped",
+                flush=True,
+            )
+
+    start = None
+    if args.start:
+        from pathlib import Path
+
+        from paperwrap.sim.wrap_starts import read_state
+
+        start = read_state(Path(args.start))
     t0 = time.perf_counter()
     state, records = run_sequence(
-        cfg, plan, ids, seed=args.seed, layers=args.layers, on_record=show
-    )
+        cfg, plan, ids, seed=args.seed, layers=args.layers, state=start, on_record=show,
+        on_remesh=remeshed,
+    )  # fmt: skip
     if args.save:
         from pathlib import Path
 
@@ -63,10 +85,10 @@ def main() -> None:
     if args.still:
         import imageio.v3 as iio
 
-        from paperwrap.sim.wrap_sheet import WrapSheet
+        from paperwrap.sim.wrap_run import sheet_for_state
         from paperwrap.sim.wrap_view import sheet_still
 
-        iio.imwrite(args.still, sheet_still(WrapSheet.for_cell(cfg), state))
+        iio.imwrite(args.still, sheet_still(sheet_for_state(cfg, state), state))
         if not args.json:
             print(f"still: {args.still}")
     if args.json:

@@ -55,11 +55,11 @@ def test_every_projected_box_edge_is_a_line_of_mesh_edges(sheet: WrapSheet) -> N
 
 
 def test_each_corner_crease_is_a_line_of_mesh_edges(cfg: CellConfig) -> None:
-    """The ends fold along 45° lines from the top corners: the ends' mesh carries them."""
+    """The ends fold along 45° lines from the box corners: the ends' mesh carries them."""
     sheet = WrapSheet.for_cell(cfg, ends=True)
     mesh = sheet.mesh
     creases = corner_creases(sheet.box_size, sheet.size)
-    assert len(creases) == 8
+    assert len(creases) == 12
     _L, W, H = sheet.box_size
     a = min(sheet.end, H, W / 2)
     for name, ((u0, v0), (u1, v1)) in creases.items():
@@ -76,7 +76,7 @@ def test_each_corner_crease_is_a_line_of_mesh_edges(cfg: CellConfig) -> None:
     # The box edges stay node lines, and the mesh stays a few patches' cost.
     for axis, value, _lo, _hi in box_edge_lines(sheet.box_size, sheet.size).values():
         assert np.min(np.abs((mesh.u if axis == "u" else mesh.v) - value)) < 1e-12
-    assert sheet.nvert < 1200
+    assert sheet.nvert < 1300
     # The long sides' mesh has no such lines: its diagonals alternate there.
     plain = WrapSheet.for_cell(cfg)
     assert plain.digest != sheet.digest and not plain.ends

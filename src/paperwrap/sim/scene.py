@@ -89,6 +89,9 @@ class PatchGeometry:
     # Where the sheet should end flat on the face, (u_lo, u_hi, v_lo, v_hi) in sheet
     # coordinates; None: the rows `face_rows` over the whole u range.
     face_region: tuple[float, float, float, float] | None = None
+    # The press first sweeps a wing that stands out past face B onto it (the whole sheet's
+    # side walls at the box's ends; sim/scripted.py `_tuck_path`).
+    tuck: bool = False
 
     def fold_segment(self) -> tuple[np.ndarray, np.ndarray]:
         """The fold line's ends (u, v): `fold_line`, else the fold row over the span."""

@@ -159,17 +159,56 @@ def start_pose(cell) -> np.ndarray:
     if cell.kind == "fold":
         p = np.array([0.0, -W / 2 - r - flap, r + GRASP_HANG])
     elif cell.kind == "press":
-        # Above the unpressed sheet's bulge, in from the edge so the pads clear the corner.
+        # Above the unpressed sheet's bulge, in from the edge so the pads clear the corner;
+        # behind the standing wing where the press tucks it first.
         frame, x0, _x1, _z_face, z_start = _press_geometry(cell)
+        c = np.array([x0, press_edge_offset(cell), z_start])
+        if _tucks(cell):
+            c = _tuck_path(cell)[0][0][1]
         T = np.eye(4)
         T[:3, :3] = press_tool(cell)
-        T[:3, 3] = cell.cfg.scene_box.to_world(
-            frame.to_box(np.array([x0, press_edge_offset(cell), z_start]))
-        )
+        T[:3, 3] = cell.cfg.scene_box.to_world(frame.to_box(c))
         return T
     else:
         p = np.array([-0.075 + 0.012, -W / 2 + 0.06, H + PINCH_FIN_HEIGHT + 0.03])
     return tool_down_pose(cell.cfg.scene_box.to_world(p))
+
+
+# The tuck (whole sheet, the ends' vertical-edge presses): the wing beyond the end face stands
+# in face A's plane, out of face B. The tool comes in behind it and swings on a circle of
+# TUCK_RADIUS about the edge, at the middle of the edge, from TUCK_BEHIND outside face A down
+# onto face B (turning the wing about the edge: pushed on a straight line, the wing slid off
+# the pads' ends and sprang back), slides back to the stroke's offset and along the edge to
+# the stroke's start, where the force-guarded press takes over. Canonical press coordinates
+# (scene.PressFrame) [m], [s].
+TUCK_RADIUS = 0.035
+TUCK_AT = 0.0  # the swing's place along the edge (c_x; the middle of the edge, + is lower)
+TUCK_BEHIND = math.radians(30.0)  # the swing starts this far round behind face A's plane
+TUCK_TIMES = (1.0, 3.0, 1.0, 1.0)  # hold behind the wing, swing, back to the offset, to the start
+
+
+def _tucks(cell) -> bool:
+    patch = getattr(getattr(cell, "cm", None), "patch", None)
+    return bool(getattr(patch, "tuck", False)) and cell.kind == "press"
+
+
+def _tuck_path(cell) -> tuple[list, float]:
+    """Waypoints (t, canonical TCP position) of the tuck and its duration."""
+    _frame, x0, _x1, z_face, _z_start = _press_geometry(cell)
+    low = z_face + 0.003  # just off the face: the guarded descent finds it
+    hold, swing, back, along = TUCK_TIMES
+    out = []
+    n = 12
+    for k in range(n + 1):
+        beta = -TUCK_BEHIND + (math.pi / 2 + TUCK_BEHIND) * k / n  # from +c_z towards +c_y
+        off_b = max(TUCK_RADIUS * math.cos(beta), low)
+        c = np.array([TUCK_AT, TUCK_RADIUS * math.sin(beta), off_b])
+        out.append((hold + swing * k / n, c))
+    out.insert(0, (0.0, out[0][1]))
+    t = hold + swing
+    out.append((t + back, np.array([TUCK_AT, press_edge_offset(cell), low])))
+    out.append((t + back + along, np.array([x0, press_edge_offset(cell), low])))
+    return out, t + back + along
 
 
 def _fold_path(cell, prm: ScriptedParams) -> tuple[list, float]:
@@ -250,8 +289,12 @@ def run_scripted(
     elif cell.kind == "press":
         frame, x0, x1, _z_face, _z_start = _press_geometry(cell)
         c_start = frame.to_canonical(p_start_local)
+        t_tuck = 0.0
+        if _tucks(cell):
+            tuck_pts, t_tuck = _tuck_path(cell)
+            c_start = tuck_pts[-1][1].copy()
         t_down, t_slide = 5.0, 4.0
-        duration = t_down + t_slide + 1.0
+        duration = t_tuck + t_down + t_slide + 1.0
         # Lift-off backs out along the tool axis, as the environments' release does: straight
         # off a vertical face, the tilted pads drag the sheet up with them (measured: 48.6°
         # RMS wrinkle after the vertical-edge press).
@@ -259,6 +302,9 @@ def run_scripted(
         back_c = frame.to_canonical(-axis_box) - frame.to_canonical(np.zeros(3))
 
         def target(t: float, state: dict) -> tuple[np.ndarray, float]:
+            if t < t_tuck:
+                return frame.to_box(_interp(tuck_pts, t)), 0.0
+            t -= t_tuck
             c = c_start.copy()
             z = state.setdefault("z", c_start[2])
             f_meas = state.get("f_n", 0.0)  # the press force into face B

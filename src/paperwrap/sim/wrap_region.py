@@ -68,6 +68,13 @@ class RegionSpec:
     # A fold tapes the grasped vertex where it lays it, before letting go (scene.PatchGeometry
     # .tape_vertices); later regions hold it there.
     tape_grasp: bool = False
+    # A fold line that is not a v line (the ends: the vertical edges are u lines, the ridges
+    # 45° lines): ((u0, v0), (u1, v1)) in sheet coordinates; ``fold_v`` and ``fold_span`` are
+    # then unused by the reads. ``face_region`` (u_lo, u_hi, v_lo, v_hi) replaces ``face_v``.
+    fold_line: tuple[tuple[float, float], tuple[float, float]] | None = None
+    face_region: tuple[float, float, float, float] | None = None
+    # Sweep the standing wing onto the face before the press (the ends' side walls).
+    tuck: bool = False
 
 
 LayerCollider = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -110,12 +117,23 @@ class RegionScene:
             for x in sheet.lines_v
             if any(a - tol <= x <= b + tol for a, b in ((v0, v1), *spec.extra_v))
         )
+        # The ends fold along u lines too: their bands stay out of the wrinkle read (the long
+        # sides' reads keep rows only, as they were measured).
+        u_local = mesh.u[self.cols]
+        fold_cols = ()
+        if spec.fold_line is not None:
+            fold_cols = tuple(
+                int(np.argmin(np.abs(u_local - x)))
+                for x in sheet.lines_u
+                if u0 - tol <= x <= u1 + tol
+            )
         self.mesh = SheetMesh(
-            u=mesh.u[self.cols].copy(),
+            u=u_local.copy(),
             v=v_local.copy(),
             uv=mesh.uv[self.verts].copy(),
             triangles=self.local[mesh.triangles[self.tris]],
             fold_rows=fold_rows,
+            fold_cols=fold_cols,
         )
         self.clamped = sheet.clamped[self.verts]
 
@@ -173,6 +191,9 @@ class RegionScene:
             self_collide=bool(spec.extra_v) or spec.self_collide,
             tape_vertices=grasp if spec.tape_grasp else (),
             layers_under=int(bool(spec.extra_v) or spec.self_collide),
+            fold_line=spec.fold_line,
+            face_region=spec.face_region,
+            tuck=spec.tuck,
         )
 
     def _plastic_layout(self, cell: PaperCell) -> tuple[int, int, np.ndarray, np.ndarray]:

@@ -36,6 +36,7 @@ __all__ = [
     "region_spec",
     "run_sequence",
     "run_subtask",
+    "sheet_for_state",
     "subtask_region",
     "working_config",
 ]
@@ -95,9 +96,17 @@ def _press_edge(sub: Subtask) -> str:
 def working_config(cfg: CellConfig, sub: Subtask) -> CellConfig:
     """The cell the scripted motions of ``sub`` run in: the box at the subtask's turntable angle
     (a half turn more for the second side of a pair) and the press's edge."""
-    extra = math.pi if sub.side in _SECOND else 0.0
+    if sub.side in ("-x end", "+x end"):
+        # The scenes see an end as the −y face of a box of size (W, L, H) (CellConfig
+        # .scene_box): a quarter turn of the box frame puts the worked end there, and the
+        # scene's −x end of that face on the worked vertical edge (CT1-6, CT1-8).
+        extra = -math.pi / 2 if sub.side == "-x end" else math.pi / 2
+        presented = "end"
+    else:
+        extra = math.pi if sub.side in _SECOND else 0.0
+        presented = "long_side"
     box = cfg.box.model_copy(update={"yaw": _wrap_angle(cfg.box.yaw + sub.turntable_yaw + extra)})
-    update: dict = {"box": box, "presented": "long_side"}
+    update: dict = {"box": box, "presented": presented}
     if sub.kind == "press":
         update["press_edge"] = _press_edge(sub)
     return cfg.model_copy(update=update)
@@ -114,9 +123,7 @@ def region_spec(
     collides with.
     """
     if sub.side not in ("-y side", "+y side"):
-        raise NotImplementedError(
-            f"{sub.id} works on the {sub.side}: the ends are not on the whole sheet yet"
-        )
+        return _end_region_spec(sheet, sub, whole=whole)
     _L, W, H = sheet.box_size
     sx, sy = sheet.size
     e, f, r = sheet.end, sheet.flap, sheet.radius
@@ -161,6 +168,60 @@ def region_spec(
     )
 
 
+# The side triangle's part the wrinkle read looks at: next to the vertical edge, its lower half
+# (the triangle narrows to nothing at the top corner, where the ear starts) [m].
+SIDE_TRIANGLE_READ = 0.025
+
+
+def _end_region_spec(sheet: WrapSheet, sub: Subtask, *, whole: bool) -> RegionSpec:
+    """An end subtask's region: the end flap, both wings and their layers, colliding.
+
+    So far the vertical-edge presses whose edge the press scene's frame reaches (CT1-6, CT1-8:
+    the scene's −x end of the presented end face); their mirror images (CT1-5, CT1-7) need
+    the frame's other end.
+    """
+    if not sheet.ends:
+        raise ValueError(
+            f"{sub.id} folds the ends: its sheet must be the ends' mesh (WrapSheet.for_cell("
+            "..., ends=True)), reached with sim/wrap_remesh.remesh_state after the long sides"
+        )
+    L, _W, H = sheet.box_size
+    sx, sy = sheet.size
+    e, f, r = sheet.end, sheet.flap, sheet.radius
+    reach = REGION_REACH
+    if sub.id not in ("CT1-6", "CT1-8"):
+        raise NotImplementedError(
+            f"{sub.id} ({sub.kind} on the {sub.side}) does not run on the whole sheet yet: so "
+            "far the vertical-edge presses CT1-6 and CT1-8"
+        )
+    if sub.side == "-x end":  # CT1-6: the +y wing about the edge (−L/2, +W/2)
+        u_edge, v_lo, v_hi = e, sy - f, sy - f + H
+        bounds = (0.0, e + reach, 0.0, sy)
+        face = (e - SIDE_TRIANGLE_READ, e, v_lo, v_lo + H / 2)
+        n, p = np.array([-1.0, 0.0, 0.0]), np.array([-L / 2 - r, 0.0, H / 2])
+    else:  # CT1-8: the −y wing about the edge (+L/2, −W/2)
+        u_edge, v_lo, v_hi = sx - e, f - H, f
+        bounds = (sx - e - reach, sx, 0.0, sy)
+        face = (u_edge, u_edge + SIDE_TRIANGLE_READ, v_hi - H / 2, v_hi)
+        n, p = np.array([1.0, 0.0, 0.0]), np.array([L / 2 + r, 0.0, H / 2])
+    if whole:
+        bounds = (0.0, sx, 0.0, sy)
+    return RegionSpec(
+        bounds=bounds,
+        kind=sub.kind,
+        fold_v=0.5 * (v_lo + v_hi),  # unused: the fold line is a u line
+        fold_angle=math.pi / 2,
+        fold_span=(v_lo, v_hi),
+        face_v=(v_lo, v_hi),
+        face_normal=n,
+        face_point=p,
+        self_collide=True,  # the wing turns over the end flap's layers and the ear forms
+        fold_line=((u_edge, v_lo), (u_edge, v_hi)),
+        face_region=face,
+        tuck=True,
+    )
+
+
 def _free_edge(sheet: WrapSheet, spec: RegionSpec) -> np.ndarray:
     """The vertices of the flap's free edge (the sheet's edge row) within the box's length."""
     mesh = sheet.mesh
@@ -180,7 +241,10 @@ def _flap_on_top(sheet: WrapSheet, state: WrapSheetState, spec: RegionSpec) -> f
 
 
 def _edge_lift(sheet: WrapSheet, state: WrapSheetState, spec: RegionSpec) -> float:
-    """Mean height [mm] of the folded flap's free edge (within the span) above the top face."""
+    """Mean height [mm] of the folded flap's free edge (within the span) above the top face
+    (a long side's; nan at the ends, whose free edges are not laid on the top)."""
+    if spec.fold_line is not None:
+        return float("nan")
     row = _free_edge(sheet, spec)
     H = sheet.box_size[2]
     return float(1e3 * np.mean(state.positions[row, 2] - H - sheet.radius))
@@ -340,9 +404,13 @@ def run_sequence(
     state: WrapSheetState | None = None,
     layers: str = "collide",
     on_record=None,
+    on_remesh=None,
 ) -> tuple[WrapSheetState, list[SubtaskRecord]]:
-    """Run the subtasks ``ids`` in plan order on one persistent sheet (flat at the start)."""
-    sheet = WrapSheet.for_cell(cfg)
+    """Run the subtasks ``ids`` in plan order on one persistent sheet (flat at the start, or
+    ``state`` on either mesh). Before the first end subtask the sheet moves onto the ends' mesh
+    (sim/wrap_remesh.py; ``on_remesh`` gets its report); `sheet_for_state` finds the sheet of
+    the state it returns."""
+    sheet = WrapSheet.for_cell(cfg) if state is None else sheet_for_state(cfg, state)
     state = sheet.initial_state() if state is None else state
     order = [s.id for s in plan]
     unknown = [i for i in ids if i not in order]
@@ -350,13 +418,35 @@ def run_sequence(
         raise ValueError(f"unknown subtask ids {unknown}: the plan has {order}")
     records = []
     for k, sid in enumerate(sorted(ids, key=order.index)):
+        sub = plan.by_id(sid)
+        if sub.side not in ("-y side", "+y side") and not sheet.ends:
+            from paperwrap.sim.wrap_remesh import remesh_state
+
+            ends = WrapSheet.for_cell(cfg, sheet.size, ends=True)
+            state, report = remesh_state(state, sheet, ends, cfg.paper)
+            sheet = ends
+            if on_remesh is not None:
+                on_remesh(report)
         state, rec = run_subtask(
-            cfg, sheet, state, plan.by_id(sid), params=params, seed=seed + k, layers=layers
+            cfg, sheet, state, sub, params=params, seed=seed + k, layers=layers
         )
         records.append(rec)
         if on_record is not None:
             on_record(rec)
     return state, records
+
+
+def sheet_for_state(cfg: CellConfig, state: WrapSheetState) -> WrapSheet:
+    """The whole sheet of ``cfg`` (the long sides' mesh or the ends') that ``state`` is on."""
+    for ends in (False, True):
+        sheet = WrapSheet.for_cell(cfg, ends=ends)
+        if sheet.digest == state.mesh_digest:
+            sheet.check_state(state)
+            return sheet
+    raise ValueError(
+        f"the sheet state (mesh {state.mesh_digest}) is on neither mesh of this cell's sheet: "
+        "it was made for another box, sheet or mesh"
+    )
 
 
 def json_safe(x: object) -> object:

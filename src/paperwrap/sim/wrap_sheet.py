@@ -110,7 +110,10 @@ def corner_creases(
     double layer whose ridge is the top long edge's line continued beyond the box (a mesh row).
     The two lines that bound the ear run from the corner (u = e, v = f − H at −x −y) at 45°,
     one into the top wall's part ("top") and one into the side wall's ("side"), over
-    a = min(e, H, W/2), the ear's length (docs/wrap_plan.md, CT2).
+    a = min(e, H, W/2), the ear's length (docs/wrap_plan.md, CT2). At each bottom corner the
+    side wall turning in lifts the end flap's corner the same way ("bottom": from u = e,
+    v = f at −x −y into the end flap): held flat there, the tuck tore the sheet at the corner
+    (1.8 times the tear tension, docs/notes/2026-12-22-whole-sheet.md, seventh session).
     """
     L, W, H = box_size
     sx, sy = sheet_size
@@ -122,6 +125,8 @@ def corner_creases(
             # dv points from the top corner down the side wall (towards the bottom edge).
             out[f"{end} {side} side"] = ((uc, vc), (uc + du * a, vc + dv * a))
             out[f"{end} {side} top"] = ((uc, vc), (uc + du * a, vc - dv * a))
+            vb = vc + dv * H  # the bottom corner
+            out[f"{end} {side} bottom"] = ((uc, vb), (uc + du * a, vb + dv * a))
     return out
 
 
@@ -212,6 +217,10 @@ class WrapSheet:
             step = a / max(1, round(a / sh.spacing_fine))  # nearest the fine spacing
             squares_u = ((e - a, e, step),)
             squares_v = ((f - H - a, f - H, step), (f - H, f - H + min(a, H), step))
+            if a > H:  # the side squares reach past the bottom edge: one interval to f + a
+                squares_v = ((f - H - a, f - H, step), (f - H, f + a, step))
+            else:
+                squares_v += ((f, f + a, step),)
             creases = tuple(corner_creases((L, W, H), (sx, sy)).values())
         u = _axis(sx, lines_u, sh.spacing_fine, sh.spacing_along_fold, sh.fold_band, squares_u)
         v = _axis(sy, lines_v, sh.spacing_fine, sh.spacing_coarse, sh.fold_band, squares_v)

@@ -26,7 +26,14 @@ from paperwrap.sim.wrap_run import LONG_SIDE_IDS, run_subtask
 from paperwrap.sim.wrap_sheet import WrapSheet, WrapSheetState
 from paperwrap.task import make_plan
 
-__all__ = ["LATERAL_SPREAD", "load_state", "save_state", "variant_params", "wrap_start_state"]
+__all__ = [
+    "LATERAL_SPREAD",
+    "load_state",
+    "read_state",
+    "save_state",
+    "variant_params",
+    "wrap_start_state",
+]
 
 # m: how far a variant's folds lay the edge off the plan's middle, at most. The fold scene's
 # own misalignment test uses 5 mm (ScriptedParams.lateral_offset); a hand lays a sheet within
@@ -73,19 +80,26 @@ def save_state(path: Path, state: WrapSheetState) -> None:
     tmp.replace(path)  # atomic: an interrupted run never leaves half a file
 
 
-def load_state(path: Path, sheet: WrapSheet) -> WrapSheetState | None:
-    """The state at ``path`` if it is one of ``sheet``'s; a corrupt or foreign file is
-    removed and None returned (a cache rebuilds it)."""
+def read_state(path: Path) -> WrapSheetState:
+    """The state saved at ``path`` (any mesh); ValueError naming the file if it is not one."""
     try:
         with np.load(path) as f:
-            state = WrapSheetState(
+            return WrapSheetState(
                 positions=f["positions"], edge_plastic=f["edge_plastic"],
                 elem_plastic=f["elem_plastic"], torn=bool(f["torn"]),
                 mesh_digest=str(f["mesh_digest"]), taped=f["taped"],
                 history=tuple(str(x) for x in f["history"]),
             )  # fmt: skip
-        return sheet.check_state(state)
-    except (OSError, KeyError, ValueError):
+    except (OSError, KeyError, ValueError) as err:
+        raise ValueError(f"{path} is not a saved sheet state ({err})") from err
+
+
+def load_state(path: Path, sheet: WrapSheet) -> WrapSheetState | None:
+    """The state at ``path`` if it is one of ``sheet``'s; a corrupt or foreign file is
+    removed and None returned (a cache rebuilds it)."""
+    try:
+        return sheet.check_state(read_state(path))
+    except ValueError:
         path.unlink(missing_ok=True)  # a corrupt or foreign entry is rebuilt, not trusted
         return None
 
