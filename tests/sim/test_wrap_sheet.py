@@ -76,7 +76,7 @@ def test_each_corner_crease_is_a_line_of_mesh_edges(cfg: CellConfig) -> None:
     # The box edges stay node lines, and the mesh stays a few patches' cost.
     for axis, value, _lo, _hi in box_edge_lines(sheet.box_size, sheet.size).values():
         assert np.min(np.abs((mesh.u if axis == "u" else mesh.v) - value)) < 1e-12
-    assert sheet.nvert < 1300
+    assert sheet.nvert < 1200
     # The long sides' mesh has no such lines: its diagonals alternate there.
     plain = WrapSheet.for_cell(cfg)
     assert plain.digest != sheet.digest and not plain.ends
@@ -86,6 +86,10 @@ def test_a_crease_across_unequal_spacing_is_refused() -> None:
     u = np.array([0.0, 0.01, 0.02])
     with pytest.raises(ValueError, match="spacing must be equal"):
         grid_mesh(u, np.array([0.0, 0.01, 0.03]), diagonal_lines=(((0.0, 0.0), (0.02, 0.02)),))
+    # Two creases crossing inside a cell cannot both be mesh lines (an odd count of cells).
+    w = np.array([0.0, 0.01, 0.02, 0.03])
+    with pytest.raises(ValueError, match="crosses another"):
+        grid_mesh(w, w, diagonal_lines=(((0.0, 0.0), (0.03, 0.03)), ((0.03, 0.0), (0.0, 0.03))))
     # Equal spacing passes, and the cells on the line take its diagonal whatever the pattern.
     m = grid_mesh(u, u, diagonal_lines=(((0.02, 0.0), (0.0, 0.02)),))
     edges = {tuple(sorted(e)) for t in m.triangles for e in itertools.pairwise([*t, t[0]])}

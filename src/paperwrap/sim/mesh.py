@@ -175,12 +175,20 @@ def _forced_diagonals(
         found = 0
         for iu in ius[:-1]:
             for iv in ivs[:-1]:
+                rising = None
                 if on((u[iu], v[iv]), seg) and on((u[iu + 1], v[iv + 1]), seg):
-                    forced[(iu, iv)] = True
-                    found += 1
+                    rising = True
                 elif on((u[iu + 1], v[iv]), seg) and on((u[iu], v[iv + 1]), seg):
-                    forced[(iu, iv)] = False
-                    found += 1
+                    rising = False
+                if rising is None:
+                    continue
+                if forced.get((iu, iv), rising) != rising:
+                    raise ValueError(
+                        f"diagonal line {seg} crosses another inside the cell at "
+                        f"({u[iu]:.4f}, {v[iv]:.4f}): a cell has one diagonal"
+                    )
+                forced[(iu, iv)] = rising
+                found += 1
         steps = max(len(ius), len(ivs)) - 1
         if found != steps or len(ius) != len(ivs):
             raise ValueError(

@@ -105,15 +105,15 @@ def corner_creases(
     """The 45° creases of the caramel ends on the flat sheet: name → ((u0, v0), (u1, v1)).
 
     At each top corner of the box the long flap's part beyond the end face meets the end face
-    with 90° of sheet too much: the side wall's part (the side triangle) and the top wall's part
-    each lay a 45° sector on the end face, and the 90° between them stand out as the ear, a
-    double layer whose ridge is the top long edge's line continued beyond the box (a mesh row).
-    The two lines that bound the ear run from the corner (u = e, v = f − H at −x −y) at 45°,
-    one into the top wall's part ("top") and one into the side wall's ("side"), over
-    a = min(e, H, W/2), the ear's length (docs/wrap_plan.md, CT2). At each bottom corner the
-    side wall turning in lifts the end flap's corner the same way ("bottom": from u = e,
-    v = f at −x −y into the end flap): held flat there, the tuck tore the sheet at the corner
-    (1.8 times the tear tension, docs/notes/2026-12-22-whole-sheet.md, seventh session).
+    with 90° of sheet too much: the side wall's part and the top wall's part each lay a 45°
+    sector on the end face, and the 90° between them stand out as the ear, a double layer whose
+    ridge is the top long edge's line continued beyond the box (a mesh row). The two lines that
+    bound the ear run from the corner (u = e, v = f − H at −x −y) at 45°, one into the top
+    wall's part ("top") and one down the side wall's ("side"), over a = min(e, H, W/2), the
+    ear's length (docs/wrap_plan.md, CT2). From the bottom corner of the same vertical edge a
+    third runs up the side wall ("bottom"): the side wall pushed in lies on the end face as the
+    triangle between "side" and "bottom" (the plan's side triangle, apex at mid-height), and
+    its part below "bottom" goes with the end flap, as a hand-wrapped end's bottom flap.
     """
     L, W, H = box_size
     sx, sy = sheet_size
@@ -123,10 +123,10 @@ def corner_creases(
     for end, uc, du in (("-x", e, -1.0), ("+x", sx - e, 1.0)):
         for side, vc, dv in (("-y", f - H, 1.0), ("+y", sy - f + H, -1.0)):
             # dv points from the top corner down the side wall (towards the bottom edge).
+            vb = vc + dv * H  # the bottom corner
             out[f"{end} {side} side"] = ((uc, vc), (uc + du * a, vc + dv * a))
             out[f"{end} {side} top"] = ((uc, vc), (uc + du * a, vc - dv * a))
-            vb = vc + dv * H  # the bottom corner
-            out[f"{end} {side} bottom"] = ((uc, vb), (uc + du * a, vb + dv * a))
+            out[f"{end} {side} bottom"] = ((uc, vb), (uc + du * a, vb - dv * a))
     return out
 
 
@@ -214,13 +214,11 @@ class WrapSheet:
         creases: tuple = ()
         if ends:  # the corner squares of the 45° creases: equal spacing in u and v
             a = min(e, H, 0.5 * W)
-            step = a / max(1, round(a / sh.spacing_fine))  # nearest the fine spacing
+            # Nearest the fine spacing, an even count: the side wall's two creases cross at a
+            # node, not inside a cell (a cell has one diagonal).
+            step = a / max(2, 2 * round(a / (2 * sh.spacing_fine)))
             squares_u = ((e - a, e, step),)
             squares_v = ((f - H - a, f - H, step), (f - H, f - H + min(a, H), step))
-            if a > H:  # the side squares reach past the bottom edge: one interval to f + a
-                squares_v = ((f - H - a, f - H, step), (f - H, f + a, step))
-            else:
-                squares_v += ((f, f + a, step),)
             creases = tuple(corner_creases((L, W, H), (sx, sy)).values())
         u = _axis(sx, lines_u, sh.spacing_fine, sh.spacing_along_fold, sh.fold_band, squares_u)
         v = _axis(sy, lines_v, sh.spacing_fine, sh.spacing_coarse, sh.fold_band, squares_v)
