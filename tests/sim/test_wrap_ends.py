@@ -30,7 +30,7 @@ def ends(cfg: CellConfig) -> WrapSheet:
     return WrapSheet.for_cell(cfg, ends=True)
 
 
-@pytest.mark.parametrize("sid", ["CT1-6", "CT1-8"])
+@pytest.mark.parametrize("sid", ["CT1-5", "CT1-6", "CT1-7", "CT1-8"])
 def test_the_scene_frame_of_an_end_press_sits_on_the_plans_edge(cfg: CellConfig, sid: str):
     sub = make_plan(cfg).by_id(sid)
     wcfg = working_config(cfg, sub)
@@ -50,8 +50,8 @@ def test_an_end_needs_the_ends_mesh_and_unbuilt_ends_say_so(cfg: CellConfig, end
     plan = make_plan(cfg)
     with pytest.raises(ValueError, match="ends' mesh"):
         region_spec(WrapSheet.for_cell(cfg), plan.by_id("CT1-6"))
-    for sid in ("CT1-5", "CT2-1", "FT-3"):
-        with pytest.raises(NotImplementedError, match="CT1-6 and CT1-8"):
+    for sid in ("CT2-1", "FT-3"):
+        with pytest.raises(NotImplementedError, match="vertical-edge presses"):
             region_spec(ends, plan.by_id(sid))
 
 
@@ -92,3 +92,11 @@ def test_ct1_6_reads_its_vertical_edge_and_the_tuck_starts_behind_the_wing(cfg, 
         assert pts[-1][0] == duration and all(b[0] >= a[0] for a, b in itertools.pairwise(pts))
     finally:
         cell.close()
+
+
+def test_the_patch_scene_refuses_the_mirrored_vertical_edge() -> None:
+    from paperwrap.sim.scene import patch_geometry
+
+    cfg = CellConfig(presented="end", press_edge="vertical", press_end="+x")
+    with pytest.raises(ValueError, match="press_end '-x'"):
+        patch_geometry(cfg, "press")

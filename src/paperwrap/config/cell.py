@@ -212,6 +212,10 @@ class CellConfig(_Strict):
     # face (CT1-2/4), the bottom edge onto the presented side face (CT1-1/3), or a vertical edge
     # of the presented end onto that end face (the side triangles, CT1-5..8).
     press_edge: Literal["top", "bottom", "vertical"] = "top"
+    # Which end of the presented face the vertical-edge press works at (scene frame): the
+    # patch scene's is −x; the whole sheet's CT1-5 and CT1-7 are the mirror images of CT1-6
+    # and CT1-8 and work at +x (sim/wrap_run.py; the patch scenes refuse +x).
+    press_end: Literal["-x", "+x"] = "-x"
 
     @field_validator("material")
     @classmethod

@@ -201,7 +201,14 @@ def press_frame(cfg: CellConfig) -> PressFrame:
             touchdown=_table_touchdown(H),
         )  # fmt: skip
     # The vertical edge at the presented face's −x end: c_x runs down the edge, c_y along the
-    # end face towards its middle, c_z out of it (−y).
+    # end face towards its middle, c_z out of it (−y). At the +x end (the whole sheet's CT1-5,
+    # CT1-7) c_y runs towards −x, so c_x runs up the edge to keep the frame right-handed.
+    if cfg.press_end == "+x":
+        return PressFrame(
+            "vertical", np.array([L / 2, -W / 2, H / 2]), np.column_stack([z, -x, -y]), H,
+            H - 2 * EDGE_INSET, PRESS_FACE_A_SIDE, min(PRESS_TRIANGLE, L / 2 - 0.01),
+            on_table=False, hold_end=True,
+        )  # fmt: skip
     return PressFrame(
         "vertical", np.array([-L / 2, -W / 2, H / 2]), np.column_stack([-z, x, -y]), H,
         H - 2 * EDGE_INSET, PRESS_FACE_A_SIDE, min(PRESS_TRIANGLE, L / 2 - 0.01),
@@ -279,6 +286,12 @@ def patch_geometry(cfg: CellConfig, kind: str) -> PatchGeometry:
             # The sheet as the fold before it leaves it, not yet pressed (`_press_layout`), laid
             # out by arc length so that it starts unstrained, placed on the press's edge.
             frame = press_frame(cfg)
+            if frame.edge == "vertical" and cfg.press_end != "-x":
+                raise ValueError(
+                    "the press patch scene works at the presented face's −x vertical edge "
+                    "(press_end '-x'; the +x edge is its mirror image); press_end '+x' is for "
+                    "the whole sheet's regions (sim/wrap_run.py)"
+                )
             if frame.edge != "top":
                 mesh = fold_refined_mesh(
                     frame.span,

@@ -109,6 +109,11 @@ def working_config(cfg: CellConfig, sub: Subtask) -> CellConfig:
     update: dict = {"box": box, "presented": presented}
     if sub.kind == "press":
         update["press_edge"] = _press_edge(sub)
+        if presented == "end" and update["press_edge"] == "vertical":
+            # The scene's −x end of the presented end face is the worked edge when the edge's
+            # box x and y differ in sign (CT1-6, CT1-8); else its mirror image, the +x end.
+            x, y = sub.edge[0][0], sub.edge[0][1]
+            update["press_end"] = "-x" if x * y < 0 else "+x"
     return cfg.model_copy(update=update)
 
 
@@ -168,42 +173,42 @@ def region_spec(
     )
 
 
-# The side triangle's part the wrinkle read looks at: next to the vertical edge, its lower half
-# (the triangle narrows to nothing at the top corner, where the ear starts) [m].
-SIDE_TRIANGLE_READ = 0.025
-
-
 def _end_region_spec(sheet: WrapSheet, sub: Subtask, *, whole: bool) -> RegionSpec:
     """An end subtask's region: the end flap, both wings and their layers, colliding.
 
-    So far the vertical-edge presses whose edge the press scene's frame reaches (CT1-6, CT1-8:
-    the scene's −x end of the presented end face); their mirror images (CT1-5, CT1-7) need
-    the frame's other end.
+    So far the vertical-edge presses (CT1-5…8): the wing beyond the end face turned onto it
+    about the vertical edge. The face read is the side triangle's middle: up to its apex (H/2
+    from the edge, at mid-height) over the middle half of its height; the reads leave out the
+    edge's own fold band, as everywhere.
     """
     if not sheet.ends:
         raise ValueError(
             f"{sub.id} folds the ends: its sheet must be the ends' mesh (WrapSheet.for_cell("
             "..., ends=True)), reached with sim/wrap_remesh.remesh_state after the long sides"
         )
+    if sub.kind != "press" or _press_edge(sub) != "vertical":
+        raise NotImplementedError(
+            f"{sub.id} ({sub.kind} on the {sub.side}) does not run on the whole sheet yet: so "
+            "far the vertical-edge presses CT1-5…8"
+        )
     L, _W, H = sheet.box_size
     sx, sy = sheet.size
     e, f, r = sheet.end, sheet.flap, sheet.radius
     reach = REGION_REACH
-    if sub.id not in ("CT1-6", "CT1-8"):
-        raise NotImplementedError(
-            f"{sub.id} ({sub.kind} on the {sub.side}) does not run on the whole sheet yet: so "
-            "far the vertical-edge presses CT1-6 and CT1-8"
-        )
-    if sub.side == "-x end":  # CT1-6: the +y wing about the edge (−L/2, +W/2)
-        u_edge, v_lo, v_hi = e, sy - f, sy - f + H
+    x, y = sub.edge[0][0], sub.edge[0][1]  # the vertical edge's place in the box frame
+    u_edge = e if x < 0 else sx - e
+    v_bottom = f if y < 0 else sy - f
+    v_top = v_bottom - H if y < 0 else v_bottom + H
+    v_lo, v_hi = min(v_bottom, v_top), max(v_bottom, v_top)
+    apex, rows = 0.5 * H, 0.25 * H
+    if x < 0:
         bounds = (0.0, e + reach, 0.0, sy)
-        face = (e - SIDE_TRIANGLE_READ, e, v_lo, v_lo + H / 2)
-        n, p = np.array([-1.0, 0.0, 0.0]), np.array([-L / 2 - r, 0.0, H / 2])
-    else:  # CT1-8: the −y wing about the edge (+L/2, −W/2)
-        u_edge, v_lo, v_hi = sx - e, f - H, f
+        face = (u_edge - apex, u_edge, v_lo + rows, v_hi - rows)
+    else:
         bounds = (sx - e - reach, sx, 0.0, sy)
-        face = (u_edge, u_edge + SIDE_TRIANGLE_READ, v_hi - H / 2, v_hi)
-        n, p = np.array([1.0, 0.0, 0.0]), np.array([L / 2 + r, 0.0, H / 2])
+        face = (u_edge, u_edge + apex, v_lo + rows, v_hi - rows)
+    n = np.array([math.copysign(1.0, x), 0.0, 0.0])
+    p = np.array([math.copysign(L / 2 + r, x), 0.0, H / 2])
     if whole:
         bounds = (0.0, sx, 0.0, sy)
     return RegionSpec(
@@ -216,7 +221,7 @@ def _end_region_spec(sheet: WrapSheet, sub: Subtask, *, whole: bool) -> RegionSp
         face_normal=n,
         face_point=p,
         self_collide=True,  # the wing turns over the end flap's layers and the ear forms
-        fold_line=((u_edge, v_lo), (u_edge, v_hi)),
+        fold_line=((u_edge, v_bottom), (u_edge, v_top)),
         face_region=face,
         tuck=True,
     )
