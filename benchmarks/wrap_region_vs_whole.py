@@ -6,9 +6,12 @@ rest held where it lies) and on the whole sheet (every vertex not clamped under 
 Reported per subtask: the fold angle at its fold line at the end and the retained fold angle
 (springback read), their differences (goal ≤ 5°), whether tear / crease / wrinkle read the same,
 and the cost (wall time, physics steps, ms per step, free vertices). The fold patch scene of
-today's cell (sim/scene.py) runs once as the cost baseline.
+today's cell (sim/scene.py) runs once as the cost baseline. An end subtask (the vertical-edge
+presses CT1-5…8) runs on the ends' mesh, remeshed before the first; ``--start`` takes a saved
+state (`scripts/wrap_long_sides.py --save`) and runs on from the subtasks it records.
 
     python benchmarks/wrap_region_vs_whole.py [--json] [--subtasks FT-1,CT1-1]
+    python benchmarks/wrap_region_vs_whole.py --start long.npz --subtasks CT1-5
 
 ``--json`` prints one JSON object as the last line.
 """
@@ -25,7 +28,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 from paperwrap.config import CellConfig
 from paperwrap.sim.cell import PaperCell
 from paperwrap.sim.scripted import run_scripted
-from paperwrap.sim.wrap_run import json_safe, run_subtask
+from paperwrap.sim.wrap_run import json_safe, run_subtask, sheet_for_state, to_ends_mesh
 from paperwrap.sim.wrap_sheet import WrapSheet
 from paperwrap.task import make_plan
 
@@ -47,23 +50,41 @@ def _patch_baseline(cfg: CellConfig) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--subtasks", default="FT-1", help="comma-separated plan ids (long sides)")
+    ap.add_argument("--subtasks", default="FT-1", help="comma-separated plan ids")
     ap.add_argument("--material", default="medium")
+    ap.add_argument("--start", default="", help="a saved sheet state to run on from")
     args = ap.parse_args()
     cfg = CellConfig(material=args.material)
     plan = make_plan(cfg)
-    sheet = WrapSheet.for_cell(cfg)
     wanted = [s.strip() for s in args.subtasks.split(",") if s.strip()]
     order = plan.ids
     rows = []
-    state = sheet.initial_state()
     done = 0
+    if args.start:
+        from pathlib import Path
+
+        from paperwrap.sim.wrap_starts import read_state
+
+        state = read_state(Path(args.start))
+        sheet = sheet_for_state(cfg, state)
+        done = max((order.index(h) + 1 for h in state.history), default=0)
+    else:
+        sheet = WrapSheet.for_cell(cfg)
+        state = sheet.initial_state()
+
+    def on_its_mesh(sub, sheet, state):
+        if sub.side not in ("-y side", "+y side") and not sheet.ends:
+            sheet, state, _report = to_ends_mesh(cfg, sheet, state)
+        return sheet, state
+
     for sid in sorted(wanted, key=order.index):
         # The start: every subtask before it in plan order, on regions.
         for pid in order[done : order.index(sid)]:
+            sheet, state = on_its_mesh(plan.by_id(pid), sheet, state)
             state, _ = run_subtask(cfg, sheet, state, plan.by_id(pid), seed=order.index(pid))
         done = order.index(sid)
         sub = plan.by_id(sid)
+        sheet, state = on_its_mesh(sub, sheet, state)
         seed = order.index(sid)
         _, reg = run_subtask(cfg, sheet, state, sub, seed=seed)
         _, whole = run_subtask(cfg, sheet, state, sub, seed=seed, whole=True)

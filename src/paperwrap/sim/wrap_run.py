@@ -38,6 +38,7 @@ __all__ = [
     "run_subtask",
     "sheet_for_state",
     "subtask_region",
+    "to_ends_mesh",
     "working_config",
 ]
 
@@ -425,11 +426,7 @@ def run_sequence(
     for k, sid in enumerate(sorted(ids, key=order.index)):
         sub = plan.by_id(sid)
         if sub.side not in ("-y side", "+y side") and not sheet.ends:
-            from paperwrap.sim.wrap_remesh import remesh_state
-
-            ends = WrapSheet.for_cell(cfg, sheet.size, ends=True)
-            state, report = remesh_state(state, sheet, ends, cfg.paper)
-            sheet = ends
+            sheet, state, report = to_ends_mesh(cfg, sheet, state)
             if on_remesh is not None:
                 on_remesh(report)
         state, rec = run_subtask(
@@ -439,6 +436,15 @@ def run_sequence(
         if on_record is not None:
             on_record(rec)
     return state, records
+
+
+def to_ends_mesh(cfg: CellConfig, sheet: WrapSheet, state: WrapSheetState) -> tuple:
+    """(ends' sheet, the state on it, the remesh report) for a state on the long sides' mesh."""
+    from paperwrap.sim.wrap_remesh import remesh_state
+
+    ends = WrapSheet.for_cell(cfg, sheet.size, ends=True)
+    moved, report = remesh_state(state, sheet, ends, cfg.paper)
+    return ends, moved, report
 
 
 def sheet_for_state(cfg: CellConfig, state: WrapSheetState) -> WrapSheet:
