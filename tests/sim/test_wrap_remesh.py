@@ -129,3 +129,14 @@ def test_a_state_onto_another_sheet_is_refused(cfg, sheets) -> None:
         remesh_state(a.initial_state(), a, other, cfg.paper)
     with pytest.raises(ValueError, match="does not belong"):
         remesh_state(other.initial_state(), a, other, cfg.paper)
+
+
+def test_a_plastic_stretch_is_refused(cfg, sheets) -> None:
+    a, b = sheets
+    state = a.initial_state(n_elem_plastic=3)
+    elem = state.elem_plastic.copy()
+    elem[5, 1] = 1e-7
+    with pytest.raises(NotImplementedError, match="plastic stretch"):
+        remesh_state(state.with_update(elem_plastic=elem), a, b, cfg.paper)
+    out, _ = remesh_state(state, a, b, cfg.paper)  # an unstretched one carries over
+    assert out.elem_plastic.shape == (len(b.mesh.triangles), 3)

@@ -129,6 +129,13 @@ class PhysicsConfig(_Strict):
     contact_solimp: tuple[float, float, float] = (0.9999, 0.9999, 0.001)
     paper_radius: float = Field(default=0.0005, gt=0, le=0.005)
     settle_time: float = Field(default=0.5, ge=0, le=5.0)
+    # The membrane yields in tension (MuJoCo's ideal stretch plasticity), an elastic–perfectly-
+    # plastic idealisation through the paper's modulus and tensile strength: a strip carries at
+    # most its strength and tears at its breaking strain, and a corner that the fold's geometry
+    # over-strains flows instead of tearing in one triangle (sim/calibration.py
+    # `calibrate_stretch_yield`). Off: the membrane is elastic up to the tear (the committed
+    # policies' physics); docs/notes/2026-12-22-whole-sheet.md, seventh session.
+    stretch_yield: bool = False
 
     @model_validator(mode="after")
     def _rates(self) -> PhysicsConfig:

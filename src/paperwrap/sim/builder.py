@@ -389,7 +389,7 @@ def _add_paper(spec: mujoco.MjSpec, cfg: CellConfig, patch: PatchGeometry) -> li
     flex.thickness = mat.thickness
     flex.damping = mat.damping
     flex.elastic2d = 3  # membrane + bending
-    flex.stressyield = [0.0, calibrated_bend_yield(cfg)]
+    flex.stressyield = [calibrated_stretch_yield(cfg), calibrated_bend_yield(cfg)]
     flex.selfcollide = mujoco.mjtFlexSelf.mjFLEXSELF_NONE
     if patch.self_collide:
         # Layers of one sheet do not pass through each other (elements sharing a vertex are
@@ -517,6 +517,15 @@ def calibrated_bend_yield(cfg: CellConfig) -> float:
     from paperwrap.sim.calibration import load_calibration
 
     return load_calibration().bend_yield(cfg.paper, cfg.sheet.spacing_fine)
+
+
+def calibrated_stretch_yield(cfg: CellConfig) -> float:
+    """MuJoCo's stretch yield value (0: none) under ``physics.stretch_yield``."""
+    if not cfg.physics.stretch_yield:
+        return 0.0
+    from paperwrap.sim.calibration import calibrate_stretch_yield
+
+    return calibrate_stretch_yield(cfg.paper, cfg.sheet.spacing_fine)
 
 
 def _pin_to_world(spec: mujoco.MjSpec, name: str, body: str) -> mujoco.MjsEquality:

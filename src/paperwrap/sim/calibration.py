@@ -35,7 +35,9 @@ __all__ = [
     "Calibration",
     "bend_onset_angle",
     "calibrate_bend_yield",
+    "calibrate_stretch_yield",
     "load_calibration",
+    "strip_strain",
     "strip_test_peak_tension",
 ]
 
@@ -159,6 +161,59 @@ def calibrate_bend_yield(mat: PaperMaterial, spacing: float) -> float:
 def strip_test_peak_tension(mat: PaperMaterial, spacing: float) -> float:
     """Peak detector tension [N/m] of a strip loaded at its published tensile strength."""
     from paperwrap.sim.membrane import membrane_tension
+
+    mesh, _model, data = _strip_pulled(mat, spacing, mat.tensile_strength)
+    rest = mesh.uv[mesh.triangles]
+    x = data.flexvert_xpos[mesh.triangles]
+    tension = membrane_tension(rest, x, mat.young, mat.poisson, mat.thickness)
+    # Read away from the loaded and clamped rows, where the line load is uniform.
+    length = float(mesh.v.max())
+    centre = np.abs(rest[:, :, 1].mean(axis=1) - length / 2) < length / 4
+    return float(np.max(tension[centre]))
+
+
+# The strip flows when it stretches this much more than the elastic strip does under the same
+# load (an ideal plastic strip over its yield runs away: 13 % against 0.86 % at 1.1 × the
+# strength on medium paper, docs/notes/2026-12-22-whole-sheet.md).
+_FLOW_RATIO = 1.5
+
+
+def strip_strain(mat: PaperMaterial, spacing: float, load: float, stretch_yield: float) -> float:
+    """Mean strain of the strip under a held line load [N/m] with MuJoCo's stretch yield."""
+    mesh, _model, data = _strip_pulled(mat, spacing, load, stretch_yield, hold=200)
+    length = float(mesh.v.max())
+    pulled = np.isclose(mesh.uv[:, 1], length)
+    return float((data.flexvert_xpos[pulled, 1].mean() - length) / length)
+
+
+@lru_cache(maxsize=16)
+def calibrate_stretch_yield(mat: PaperMaterial, spacing: float, tol: float = 0.01) -> float:
+    """MuJoCo's stretch yield value at which the strip's plateau is the tensile strength.
+
+    MuJoCo yields on an equivalent strain, so the uniaxial strength σ_t / E is not its value
+    (at 0.78 % the medium strip already flowed a little at 0.9 σ_t). Bisect for the smallest
+    value at which a held load of (1 − tol) σ_t does not make the strip flow.
+    """
+    load = (1.0 - tol) * mat.tensile_strength
+    elastic = strip_strain(mat, spacing, load, 0.0)
+    eps_t = mat.tensile_strength / (mat.young * mat.thickness)
+    lo, hi = 0.5 * eps_t, 2.0 * eps_t
+    if strip_strain(mat, spacing, load, hi) > _FLOW_RATIO * elastic:
+        raise RuntimeError(f"{mat.name}: the strip flows below its strength at any stretch yield")
+    for _ in range(10):
+        mid = 0.5 * (lo + hi)
+        if strip_strain(mat, spacing, load, mid) > _FLOW_RATIO * elastic:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def _strip_pulled(
+    mat: PaperMaterial, spacing: float, load: float, stretch_yield: float = 0.0, hold: int = 200
+) -> tuple:
+    """(mesh, model, data) of the strip test after the line load ``load`` [N/m] is ramped over
+    2 s and held ``hold`` steps: clamped at one end, pulled at the other."""
     from paperwrap.sim.mesh import fold_refined_mesh
 
     width, length = 0.09, 0.12
@@ -197,24 +252,21 @@ def strip_test_peak_tension(mat: PaperMaterial, spacing: float) -> float:
     flex.elastic2d = 3
     flex.contype = 0
     flex.conaffinity = 0
+    if stretch_yield > 0:
+        flex.stressyield = [stretch_yield, 0.0]
     model = spec.compile()
     data = mujoco.MjData(model)
-    # Line load: each pulled vertex carries the strength times its share of the edge length.
+    # Line load: each pulled vertex carries the load times its share of the edge length.
     u_pulled = np.sort(mesh.uv[pulled, 0])
     share = np.gradient(u_pulled) if len(u_pulled) > 1 else np.array([width])
     share = share / share.sum() * width
     order = np.argsort(mesh.uv[pulled, 0])
     pulled_idx = np.flatnonzero(pulled)[order]
     body_ids = [model.body(names[i]).id for i in pulled_idx]
-    rest = mesh.uv[mesh.triangles]
-    for k in range(400):
+    for k in range(200 + hold):
         ramp = min(1.0, k / 200)
         data.xfrc_applied[:] = 0
         for b, s in zip(body_ids, share, strict=True):
-            data.xfrc_applied[b, 1] = ramp * mat.tensile_strength * s
+            data.xfrc_applied[b, 1] = ramp * load * s
         mujoco.mj_step(model, data)
-    x = data.flexvert_xpos[mesh.triangles]
-    tension = membrane_tension(rest, x, mat.young, mat.poisson, mat.thickness)
-    # Read away from the loaded and clamped rows, where the line load is uniform.
-    centre = np.abs(rest[:, :, 1].mean(axis=1) - length / 2) < length / 4
-    return float(np.max(tension[centre]))
+    return mesh, model, data

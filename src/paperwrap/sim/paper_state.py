@@ -223,6 +223,9 @@ class PaperMonitor:
                 for a in (hinge[:, 0], hinge[:, 1], flap[:, 0], flap[:, 1])
             )
         self.plastic_adr = int(model.flex_plasticadr[0])
+        self._stretch_plastic = bool(model.flex_plasticmode[0] & 2) and self.plastic_adr >= 0
+        self._flat_tri = self.rest_tri.copy()
+        self._rest_moved = False
         self.bend_adr = self.plastic_adr + (
             3 * int(model.flex_elemnum[0]) if model.flex_plasticmode[0] & 2 else 0
         )
@@ -458,6 +461,44 @@ class PaperMonitor:
             lo, hi = min(lo, c - r), max(hi, c + r)
         return max(hi - lo, 1e-3)
 
+    def _stretch_rest(self, data: mujoco.MjData) -> None:
+        """Under the stretch yield, each triangle's rest shape from MuJoCo's plastic state.
+
+        MuJoCo keeps per element and local edge (the edge opposite vertex 0, 1, 2) a change of
+        the squared rest length; the tension read is the elastic part, against that rest.
+        """
+        n = len(self.patch.mesh.triangles)
+        p = data.plastic[self.plastic_adr : self.plastic_adr + 3 * n].reshape(n, 3)
+        flat = self._flat_tri  # (n, 3, 2)
+        if not np.any(p):
+            if self._rest_moved:  # a reset cleared the plastic state: back to the flat rest
+                self.rest_tri = flat.copy()
+                self.dm_inv[:] = rest_inverse(flat)
+                self._rest_moved = False
+            return
+        self._rest_moved = True
+        sq = (
+            np.stack(
+                [
+                    np.sum((flat[:, 1] - flat[:, 2]) ** 2, axis=1),
+                    np.sum((flat[:, 2] - flat[:, 0]) ** 2, axis=1),
+                    np.sum((flat[:, 0] - flat[:, 1]) ** 2, axis=1),
+                ],
+                axis=1,
+            )
+            + p
+        )
+        l0, l1, l2 = (np.sqrt(np.maximum(sq[:, k], 1e-18)) for k in range(3))
+        # Vertex 0 at the origin, edge 0-1 (length l2) along x, vertex 2 from the other two.
+        bx = (l2**2 + l1**2 - l0**2) / (2.0 * l2)
+        by = np.sqrt(np.maximum(l1**2 - bx**2, 1e-18))
+        rest = np.zeros((n, 3, 2))
+        rest[:, 1, 0] = l2
+        rest[:, 2, 0] = bx
+        rest[:, 2, 1] = by
+        self.rest_tri = rest
+        self.dm_inv[:] = rest_inverse(rest)
+
     def _measure(self, x: np.ndarray) -> tuple[float, float]:
         if self._compiled:
             return self._kernel(
@@ -481,6 +522,8 @@ class PaperMonitor:
         A tear needs the limit exceeded on two consecutive physics steps: a one-step spike is
         the impulse of a contact snapping onto a milligram vertex, gone the next step.
         """
+        if self._stretch_plastic:
+            self._stretch_rest(data)
         peak, max_strain = self._measure(data.flexvert_xpos)
         if peak > self.tear_threshold or max_strain > self.mat.strain_at_break:
             self._over += 1
@@ -670,7 +713,9 @@ class PaperMonitor:
         flex.elastic2d = 3
         # Under the pressing crease model a released sheet unloads elastically: the copy keeps
         # the plastic state it is given, with a yield no springback reaches (sim/crease.py).
-        flex.stressyield = [0.0, 1e30] if self.pressing else list(self.model.flex_yield[0])
+        # The stretch yield likewise: a plastic stretch stays, the copy does not flow further.
+        stretch = 1e30 if self.model.flex_yield[0][0] > 0 else 0.0
+        flex.stressyield = [stretch, 1e30] if self.pressing else list(self.model.flex_yield[0])
         flex.contype = 0
         flex.conaffinity = 0
         model = spec.compile()

@@ -18,7 +18,8 @@ each triangle flat in space, so:
   flat, as the old triangle did; a new hinge across old hinges obliquely (the corner creases)
   rests flat too: a bend the old mesh held there is dropped and reported
   (`RemeshReport.dropped_bend`);
-- tape, the tear latch and the history carry over; a taped vertex must exist on the new mesh.
+- tape, the tear latch and the history carry over; a taped vertex must exist on the new mesh;
+- a plastic stretch (the stretch yield's, per element edge) is refused: not carried yet.
 """
 
 from __future__ import annotations
@@ -150,13 +151,14 @@ def remesh_state(
     edge_plastic[dst_inner] = dst_k[dst_inner] * np.clip(
         np.tan(dst_angle[dst_inner]), -limit, limit
     )
-    # Membrane plastic (when MuJoCo keeps one): the old triangle under each new centroid.
-    n_elem = state.elem_plastic.shape[1]
-    elem = np.zeros((len(dst.mesh.triangles), n_elem))
-    if n_elem:
-        centroid = uv[dst.mesh.triangles].mean(axis=1)
-        holder, _ = _locate(src, centroid)
-        elem = state.elem_plastic[holder].copy()
+    # Membrane plastic (the stretch yield's): MuJoCo keeps it per element edge, as changes of
+    # squared rest lengths, which do not carry to other triangles by copying.
+    if np.any(state.elem_plastic):
+        raise NotImplementedError(
+            "the sheet has a plastic stretch (PhysicsConfig.stretch_yield): the remesh does not "
+            "carry one yet"
+        )
+    elem = np.zeros((len(dst.mesh.triangles), state.elem_plastic.shape[1]))
     new = WrapSheetState(
         positions=positions,
         edge_plastic=edge_plastic,
