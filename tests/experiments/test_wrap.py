@@ -147,3 +147,34 @@ def test_start_from_the_wrap_refuses_what_it_cannot_do() -> None:
             subtask="CT1-5",
             config={"start": "wrap", "randomization": {"box_shift": 0, "box_yaw": 0}},
         )
+
+
+def test_a_start_variant_the_scripted_wrap_tore_is_never_drawn(monkeypatch) -> None:
+    """Of the scripted wrap's start variants only intact sheets start an episode; a torn
+    nominal variant refuses the environment."""
+    import paperwrap.sim.wrap_starts as ws
+    from paperwrap.envs import PaperWrapEnv
+    from paperwrap.envs.wrap_env import TornStartError
+    from paperwrap.sim.wrap_sheet import WrapSheet
+
+    torn = {1, 2}
+
+    def fake(cfg, subtask, variant=0, *, use_cache=True):
+        sheet = WrapSheet.for_cell(cfg)
+        state = sheet.initial_state().with_update(torn=variant in torn, history=("FT-0",))
+        return sheet, state
+
+    monkeypatch.setattr(ws, "wrap_start_state", fake)
+    cfg = {"start": "wrap", "wrap_variants": 4, "randomization": {"box_shift": 0, "box_yaw": 0}}
+    env = PaperWrapEnv(subtask="FT-1", config=cfg)
+    try:
+        drawn = set()
+        for seed in range(12):
+            env.reset(seed=seed)
+            drawn.add(env._variant)
+        assert drawn == {0, 3}
+    finally:
+        env.close()
+    torn.add(0)
+    with pytest.raises(TornStartError, match="variant 0 tears the sheet before FT-1"):
+        PaperWrapEnv(subtask="FT-1", config=cfg)

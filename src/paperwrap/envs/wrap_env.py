@@ -66,7 +66,12 @@ from paperwrap.sim.scripted import (
     start_pose,
 )
 
-__all__ = ["KIND_PHASE", "OBS_DIM", "PaperWrapEnv"]
+__all__ = ["KIND_PHASE", "OBS_DIM", "PaperWrapEnv", "TornStartError"]
+
+
+class TornStartError(ValueError):
+    """A start variant of the scripted wrap that tore the sheet before the subtask."""
+
 
 KIND_PHASE = {kind: Phase(phase) for kind, phase in PHASE_OF_KIND.items()}
 ENV_ID_OF = {
@@ -130,6 +135,7 @@ class PaperWrapEnv(gym.Env):
         self.cfg = config if isinstance(config, EnvConfig) else EnvConfig(**(config or {}))
         self._wrap_cfg: CellConfig | None = None  # start "wrap": the wrap's cell, box unturned
         self._variant = 0
+        self._torn_variants: set[int] = set()  # start variants the scripted wrap tore
         self.subtask = subtask
         rnd = self.cfg.randomization
         if (patch is not None or self.cfg.start == "wrap") and (
@@ -219,6 +225,14 @@ class PaperWrapEnv(gym.Env):
 
         cfg = self._wrap_cfg
         sheet, state = wrap_start_state(cfg, self.subtask, variant)
+        if state.torn:
+            # The scripted expert tore the sheet before this subtask in this variant (the
+            # long sides' taut folds sit at their tear margin: of four variants 1 mm off the
+            # middle, two tore FT-1; docs/notes/2026-12-22-whole-sheet.md): no start there.
+            raise TornStartError(
+                f"the scripted wrap's variant {variant} tears the sheet before {self.subtask} "
+                f"(after {', '.join(state.history)}): it gives no start state"
+            )
         sub = make_plan(cfg).by_id(self.subtask)
         region, patch = subtask_region(cfg, sheet, state, sub)
         return patch, working_config(cfg, sub), lambda cell: region.start_sheet(cell, state)
@@ -226,10 +240,22 @@ class PaperWrapEnv(gym.Env):
     def _draw_wrap_start(self) -> None:
         """Start "wrap": this episode's start variant, drawn by the episode's seed; the cell is
         rebuilt on its region when the variant changes."""
-        v = int(self.np_random.integers(self.cfg.wrap_variants))
-        if v == self._variant:
+        # The first variant, in an order the seed draws, whose sheet is intact before this
+        # subtask (the nominal variant 0 is, or the environment would not have started).
+        for v in self.np_random.permutation(self.cfg.wrap_variants):
+            v = int(v)
+            if v == self._variant:
+                return
+            if v in self._torn_variants:
+                continue
+            try:
+                patch, cfg, start = self._wrap_region(v)
+            except TornStartError:
+                self._torn_variants.add(v)
+                continue
+            break
+        else:  # unreachable: the variant in use is intact and in every permutation
             return
-        patch, cfg, start = self._wrap_region(v)
         self.cell.close()
         self.cell = PaperCell(cfg, self.kind, paper=True, patch=patch)
         self.start_sheet = start(self.cell)
