@@ -28,7 +28,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 from paperwrap.config import CellConfig
 from paperwrap.sim.cell import PaperCell
 from paperwrap.sim.scripted import run_scripted
-from paperwrap.sim.wrap_run import json_safe, run_subtask, sheet_for_state, to_ends_mesh
+from paperwrap.sim.wrap_run import json_safe, on_its_mesh, run_subtask, sheet_for_state
 from paperwrap.sim.wrap_sheet import WrapSheet
 from paperwrap.task import make_plan
 
@@ -72,19 +72,14 @@ def main() -> None:
         sheet = WrapSheet.for_cell(cfg)
         state = sheet.initial_state()
 
-    def on_its_mesh(sub, sheet, state):
-        if sub.side not in ("-y side", "+y side") and not sheet.ends:
-            sheet, state, _report = to_ends_mesh(cfg, sheet, state)
-        return sheet, state
-
     for sid in sorted(wanted, key=order.index):
         # The start: every subtask before it in plan order, on regions.
         for pid in order[done : order.index(sid)]:
-            sheet, state = on_its_mesh(plan.by_id(pid), sheet, state)
+            sheet, state, _ = on_its_mesh(cfg, sheet, state, plan.by_id(pid))
             state, _ = run_subtask(cfg, sheet, state, plan.by_id(pid), seed=order.index(pid))
         done = order.index(sid)
         sub = plan.by_id(sid)
-        sheet, state = on_its_mesh(sub, sheet, state)
+        sheet, state, _ = on_its_mesh(cfg, sheet, state, sub)
         seed = order.index(sid)
         _, reg = run_subtask(cfg, sheet, state, sub, seed=seed)
         _, whole = run_subtask(cfg, sheet, state, sub, seed=seed, whole=True)

@@ -2,16 +2,16 @@
 
 FT-1 → CT1-1 → CT1-2 → (turntable) FT-2 → CT1-3 → CT1-4 on the whole sheet (sim/wrap_sheet.py),
 each subtask on its region (sim/wrap_region.py), starting from what the previous one left.
-``--ids`` may add the end subtasks built so far (CT1-6, CT1-8): the sheet is remeshed onto
-the ends' mesh before the first (sim/wrap_remesh.py); ``--start PATH`` starts from a saved
-state (``--save``) instead of the flat sheet.
+``--ids`` may add the end subtasks built so far (the vertical-edge presses CT1-5…8): the sheet
+is remeshed onto the ends' mesh before the first (sim/wrap_remesh.py); ``--start PATH`` starts
+from a saved state (``--save``) instead of the flat sheet.
 Prints one line per subtask (outcome, fold angle at its edge, retained fold, wall time, physics
 steps); ``--json`` prints one JSON object as the last line. ``--save PATH`` keeps the final sheet
 state (numpy .npz: positions in the box frame, plastic bend per hinge, tear latch, taped
 vertices); ``--still PNG`` saves a picture of the sheet round the box from two sides.
 
     python scripts/wrap_long_sides.py [--material medium] [--ids FT-1,CT1-1] [--layers collide]
-    python scripts/wrap_long_sides.py --start runs/long.npz --ids CT1-6 --still end.png
+    python scripts/wrap_long_sides.py --start runs/long.npz --ids CT1-5 --still end.png
 """
 
 from __future__ import annotations

@@ -42,7 +42,7 @@ def _one(job: tuple) -> dict:
 
     from paperwrap.config import CellConfig
     from paperwrap.experiments.wrap import run_wrap
-    from paperwrap.sim.wrap_sheet import WrapSheet
+    from paperwrap.sim.wrap_run import sheet_for_state
     from paperwrap.sim.wrap_view import sheet_still
 
     cfg = CellConfig.model_validate_json(cfg_json)
@@ -69,8 +69,7 @@ def _one(job: tuple) -> dict:
     if out is not None:
         run_dir = Path(out) / str(seed) / setting
         run_dir.mkdir(parents=True, exist_ok=True)
-        sheet = WrapSheet.for_cell(cfg)
-        iio.imwrite(run_dir / "still.png", sheet_still(sheet, state))
+        iio.imwrite(run_dir / "still.png", sheet_still(sheet_for_state(cfg, state), state))
         if frames:
             from paperwrap.sim.video import save_video
 

@@ -241,9 +241,8 @@ class PaperWrapEnv(gym.Env):
         """Start "wrap": this episode's start variant, drawn by the episode's seed; the cell is
         rebuilt on its region when the variant changes."""
         # The first variant, in an order the seed draws, whose sheet is intact before this
-        # subtask (the nominal variant 0 is, or the environment would not have started).
-        for v in self.np_random.permutation(self.cfg.wrap_variants):
-            v = int(v)
+        # subtask; the one in use is, so the draw ends there at the latest.
+        for v in map(int, self.np_random.permutation(self.cfg.wrap_variants)):
             if v == self._variant:
                 return
             if v in self._torn_variants:
@@ -253,13 +252,11 @@ class PaperWrapEnv(gym.Env):
             except TornStartError:
                 self._torn_variants.add(v)
                 continue
-            break
-        else:  # unreachable: the variant in use is intact and in every permutation
+            self.cell.close()
+            self.cell = PaperCell(cfg, self.kind, paper=True, patch=patch)
+            self.start_sheet = start(self.cell)
+            self._variant = v
             return
-        self.cell.close()
-        self.cell = PaperCell(cfg, self.kind, paper=True, patch=patch)
-        self.start_sheet = start(self.cell)
-        self._variant = v
 
     # ------------------------------------------------------------------ episode
     def reset(

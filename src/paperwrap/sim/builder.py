@@ -528,21 +528,26 @@ def calibrated_stretch_yield(cfg: CellConfig) -> float:
     return calibrate_stretch_yield(cfg.paper, cfg.sheet.spacing_fine)
 
 
-def _pin_to_world(spec: mujoco.MjSpec, name: str, body: str) -> mujoco.MjsEquality:
-    """A rigid connect of a paper vertex's body to the world (its anchor set after compile)."""
+def _rigid(eq: mujoco.MjsEquality) -> mujoco.MjsEquality:
+    """``eq`` made rigid. Paper vertices weigh milligrams: with a time-constant solref, even
+    d = 0.9999 leaves a regularisation (1−d)/d·(1/m) that holds them like a weak spring
+    (measured: 1 cm lag at 7 N). A direct stiffness (negative solref) makes the pinch rigid."""
+    eq.solref = [-GRASP_STIFFNESS, -GRASP_DAMPING]
+    eq.solimp = [0.9999, 0.9999, 0.001, 0.5, 2]
+    return eq
+
+
+def _connect(spec: mujoco.MjSpec, name: str, body1: str, body2: str = "world"):
+    """A rigid connect of two bodies (a paper vertex to the world or the hand; its anchor is
+    set after compile)."""
     eq = spec.add_equality(
         type=mujoco.mjtEq.mjEQ_CONNECT,
         name=name,
-        name1=body,
-        name2="world",
+        name1=body1,
+        name2=body2,
         objtype=mujoco.mjtObj.mjOBJ_BODY,
     )
-    eq.solref = [-GRASP_STIFFNESS, -GRASP_DAMPING]
-    # Paper vertices weigh milligrams: with a time-constant solref, even d = 0.9999 leaves
-    # a regularisation (1−d)/d·(1/m) that holds them like a weak spring (measured: 1 cm lag
-    # at 7 N). A direct stiffness (negative solref) makes the pinch rigid.
-    eq.solimp = [0.9999, 0.9999, 0.001, 0.5, 2]
-    return eq
+    return _rigid(eq)
 
 
 def build_cell(
@@ -581,23 +586,11 @@ def build_cell(
     _add_colliders(spec, cfg, patch)
     eq_names = []
     for j, vi in enumerate(patch.grasp_vertices):
-        eq = spec.add_equality(
-            type=mujoco.mjtEq.mjEQ_CONNECT,
-            name=f"grasp{j}",
-            name1="hand",
-            name2=names[vi],
-            objtype=mujoco.mjtObj.mjOBJ_BODY,
-        )
-        eq.active = False
-        eq.solref = [-GRASP_STIFFNESS, -GRASP_DAMPING]
-        # Paper vertices weigh milligrams: with a time-constant solref, even d = 0.9999 leaves
-        # a regularisation (1−d)/d·(1/m) that holds them like a weak spring (measured: 1 cm lag
-        # at 7 N). A direct stiffness (negative solref) makes the pinch rigid.
-        eq.solimp = [0.9999, 0.9999, 0.001, 0.5, 2]
+        _connect(spec, f"grasp{j}", "hand", names[vi]).active = False
         eq_names.append(f"grasp{j}")
     for j, vi in enumerate(patch.tape_vertices):
         # Off until the fold lays the vertex down (PaperCell.apply_tape anchors it there).
-        _pin_to_world(spec, f"tape{j}", names[vi]).active = False
+        _connect(spec, f"tape{j}", names[vi]).active = False
     _add_press_contacts(spec, cfg, kind)
     _add_pinch_squeeze(spec, cfg, kind)
     rail = _hold_rail(cfg, kind) if patch.held_slides else None
@@ -623,10 +616,9 @@ def build_cell(
                 )
                 eq.data[0] = float(d[k] - slope * d[axis])
                 eq.data[1] = slope
-                eq.solref = [-GRASP_STIFFNESS, -GRASP_DAMPING]
-                eq.solimp = [0.9999, 0.9999, 0.001, 0.5, 2]
+                _rigid(eq)
             continue
-        _pin_to_world(spec, f"hold{i}", names[i])
+        _connect(spec, f"hold{i}", names[i])
     model = spec.compile()
     # Held vertices: anchored at their start position in the world, not at the flat layout.
     for i in np.flatnonzero(patch.held if rail is None else []):

@@ -225,6 +225,13 @@ class PaperMonitor:
         self.plastic_adr = int(model.flex_plasticadr[0])
         self._stretch_plastic = bool(model.flex_plasticmode[0] & 2) and self.plastic_adr >= 0
         self._flat_tri = self.rest_tri.copy()
+        # Squared flat rest length of each triangle's local edge e (opposite vertex e), the
+        # lengths MuJoCo's plastic stretch state changes.
+        f = self._flat_tri
+        self._flat_sq = np.stack(
+            [np.sum((f[:, a] - f[:, b]) ** 2, axis=1) for a, b in ((1, 2), (2, 0), (0, 1))],
+            axis=1,
+        )
         self._rest_moved = False
         self.bend_adr = self.plastic_adr + (
             3 * int(model.flex_elemnum[0]) if model.flex_plasticmode[0] & 2 else 0
@@ -477,17 +484,7 @@ class PaperMonitor:
                 self._rest_moved = False
             return
         self._rest_moved = True
-        sq = (
-            np.stack(
-                [
-                    np.sum((flat[:, 1] - flat[:, 2]) ** 2, axis=1),
-                    np.sum((flat[:, 2] - flat[:, 0]) ** 2, axis=1),
-                    np.sum((flat[:, 0] - flat[:, 1]) ** 2, axis=1),
-                ],
-                axis=1,
-            )
-            + p
-        )
+        sq = self._flat_sq + p
         l0, l1, l2 = (np.sqrt(np.maximum(sq[:, k], 1e-18)) for k in range(3))
         # Vertex 0 at the origin, edge 0-1 (length l2) along x, vertex 2 from the other two.
         bx = (l2**2 + l1**2 - l0**2) / (2.0 * l2)

@@ -33,12 +33,12 @@ __all__ = [
     "LONG_SIDE_IDS",
     "SubtaskRecord",
     "json_safe",
+    "on_its_mesh",
     "region_spec",
     "run_sequence",
     "run_subtask",
     "sheet_for_state",
     "subtask_region",
-    "to_ends_mesh",
     "working_config",
 ]
 
@@ -94,10 +94,14 @@ def _press_edge(sub: Subtask) -> str:
     return "vertical"
 
 
+def _at_an_end(sub: Subtask) -> bool:
+    return sub.side in ("-x end", "+x end")
+
+
 def working_config(cfg: CellConfig, sub: Subtask) -> CellConfig:
     """The cell the scripted motions of ``sub`` run in: the box at the subtask's turntable angle
     (a half turn more for the second side of a pair) and the press's edge."""
-    if sub.side in ("-x end", "+x end"):
+    if _at_an_end(sub):
         # The scenes see an end as the −y face of a box of size (W, L, H) (CellConfig
         # .scene_box): a quarter turn of the box frame puts the worked end there, and the
         # scene's −x end of that face on the worked vertical edge (CT1-6, CT1-8).
@@ -128,7 +132,7 @@ def region_spec(
     side's region holds the first side's flap too (``layers``), as a second layer the sheet
     collides with.
     """
-    if sub.side not in ("-y side", "+y side"):
+    if _at_an_end(sub):
         return _end_region_spec(sheet, sub, whole=whole)
     _L, W, H = sheet.box_size
     sx, sy = sheet.size
@@ -425,10 +429,9 @@ def run_sequence(
     records = []
     for k, sid in enumerate(sorted(ids, key=order.index)):
         sub = plan.by_id(sid)
-        if sub.side not in ("-y side", "+y side") and not sheet.ends:
-            sheet, state, report = to_ends_mesh(cfg, sheet, state)
-            if on_remesh is not None:
-                on_remesh(report)
+        sheet, state, report = on_its_mesh(cfg, sheet, state, sub)
+        if report is not None and on_remesh is not None:
+            on_remesh(report)
         state, rec = run_subtask(
             cfg, sheet, state, sub, params=params, seed=seed + k, layers=layers
         )
@@ -438,8 +441,11 @@ def run_sequence(
     return state, records
 
 
-def to_ends_mesh(cfg: CellConfig, sheet: WrapSheet, state: WrapSheetState) -> tuple:
-    """(ends' sheet, the state on it, the remesh report) for a state on the long sides' mesh."""
+def on_its_mesh(cfg: CellConfig, sheet: WrapSheet, state: WrapSheetState, sub: Subtask) -> tuple:
+    """(sheet, state, remesh report or None) for ``sub``: an end subtask on the long sides'
+    mesh moves the state onto the ends' mesh (sim/wrap_remesh.py); otherwise as given."""
+    if not _at_an_end(sub) or sheet.ends:
+        return sheet, state, None
     from paperwrap.sim.wrap_remesh import remesh_state
 
     ends = WrapSheet.for_cell(cfg, sheet.size, ends=True)
