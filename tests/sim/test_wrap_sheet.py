@@ -404,6 +404,24 @@ def test_a_saved_state_reads_back_and_a_corrupt_one_is_dropped(sheet: WrapSheet,
     assert not (tmp_path / "bad.npz").exists()  # dropped, to be rebuilt
 
 
+def test_a_users_saved_state_is_read_or_refused_but_never_deleted(cfg, sheet, tmp_path):
+    """`--start FILE`: a state on either mesh is found; a corrupt or foreign file is named and
+    left where it is (only the cache drops its entries)."""
+    from paperwrap.sim.wrap_run import sheet_for_state
+    from paperwrap.sim.wrap_starts import read_state, save_state
+
+    ends = WrapSheet.for_cell(cfg, ends=True)
+    save_state(tmp_path / "ends.npz", ends.initial_state())
+    assert sheet_for_state(cfg, read_state(tmp_path / "ends.npz")).ends
+    (tmp_path / "bad.npz").write_bytes(b"not a state")
+    with pytest.raises(ValueError, match=r"bad\.npz is not a saved sheet state"):
+        read_state(tmp_path / "bad.npz")
+    assert (tmp_path / "bad.npz").exists()
+    other = WrapSheet.for_cell(cfg, size=(sheet.size[0] + 0.02, sheet.size[1]))
+    with pytest.raises(ValueError, match="neither mesh"):
+        sheet_for_state(cfg, other.initial_state())
+
+
 def test_a_remeshed_fold_rests_where_the_old_mesh_left_it(cfg: CellConfig, sheet, after_ft1):
     """FT-1's sheet carried onto the ends' mesh: in the next scene it lies as on the old mesh."""
     from paperwrap.sim.wrap_remesh import _rest_bend, remesh_state
